@@ -19,6 +19,9 @@ to 1e-5): elements and seconds for meshcore, Triangle and Gmsh, and the
 exponent k of the least-squares fit seconds ~ elements^k (about 1 for an
 O(n) refinement: the work per inserted point is constant).
 
+Then the element-count ratio over 20 random stars (seeds 0-19 of the star
+above, about 100 triangles each, where one point is 1%): mean, min, max.
+
 Writes bench/out/refine.json.
 """
 
@@ -161,6 +164,28 @@ def scaling(gm, refine, triangle):
     return {"domain": name, "rows": rows, "exponent": fits}
 
 
+def random_stars(refine, triangle):
+    from meshcore.domain import PlanarDomain
+
+    out = {}
+    print("\nelement-count ratio meshcore / Triangle over 20 random stars with a hole:")
+    for q in (30, 33):
+        ratios = []
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            t = 2 * np.pi * (np.arange(40) + 0.5 * rng.random(40)) / 40
+            rad = 0.6 + 0.4 * rng.random(40)
+            d = PlanarDomain.from_loops([np.column_stack([rad * np.cos(t), rad * np.sin(t)]),
+                                         circle((0.05, 0), 0.25, 10)])
+            T = triangle.triangulate({"vertices": d.points, "segments": d.segments, "holes": d.holes}, f"pq{q}Q")
+            mesh, _ = refine(d, q, size=math.inf)
+            ratios.append(len(mesh.cells_of("triangle")) / len(T["triangles"]))
+        r = np.array(ratios)
+        out[f"pq{q}"] = {"mean": float(r.mean()), "min": float(r.min()), "max": float(r.max())}
+        print(f"  pq{q}: mean {r.mean():.3f}, min {r.min():.3f}, max {r.max():.3f}")
+    return out
+
+
 def main():
     import triangle
 
@@ -193,9 +218,10 @@ def main():
                   f"{sm:5.2f} / {sa:5.2f} / {sg:5.2f}  radius ratio {rm:.3f} / {ra:.3f} / {rg:.3f}  seconds "
                   f"{tm:.4f} / {ts:.4f} ({tm / ts:5.2f}) / gmsh {tg:.4f}")
     scale = scaling(gm, refine, triangle)
+    stars = random_stars(refine, triangle)
     out = ROOT / "bench" / "out"
     out.mkdir(exist_ok=True)
-    (out / "refine.json").write_text(json.dumps({"rows": rows, "scaling": scale}, indent=1))
+    (out / "refine.json").write_text(json.dumps({"rows": rows, "scaling": scale, "random_stars": stars}, indent=1))
 
 
 if __name__ == "__main__":

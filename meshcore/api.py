@@ -87,7 +87,8 @@ def planar_mesh(
         progress.update(method, 0.1)
         t = time.perf_counter()
         mesh, rep = refine.refine(d, min_angle=angle, max_area=max_area, size=field,
-                                  split_boundary=not keep_boundary, conforming=conforming)
+                                  split_boundary=not keep_boundary, conforming=conforming,
+                                  progress=progress.span(0.1, 0.9, method))
     else:  # these divide the boundary themselves and turn the area bounds into sizes (tri/regions.py)
         mesher = {"frontal": frontal.frontal, "quadtree": quadtree.quadtree, "aft": aft.aft}[method]
         progress.update(method, 0.1)

@@ -104,3 +104,34 @@ def test_parts_scale_into_the_whole_and_share_the_cancel():
     whole.cancel()
     with pytest.raises(Cancelled):
         second.update("more", 0.9)
+
+
+def test_refinement_pauses_inside_the_kernel_without_changing_the_mesh(monkeypatch):
+    """The refinement kernel stops every PAUSE_EVERY points to report and take a cancel; the mesh is the
+    same as an uninterrupted run's, and a cancel at a pause ends the work there."""
+    from meshcore.tri import refine
+
+    whole, _ = refine.refine(square(), 30, max_area=2e-4, size=float("inf"))
+    monkeypatch.setattr(refine, "PAUSE_EVERY", 300)
+    seen = []
+    paused, _ = refine.refine(square(), 30, max_area=2e-4, size=float("inf"),
+                              progress=Progress(lambda p, f: seen.append((p, f))))
+    pauses = [f for p, f in seen if p.startswith("refinement (")]
+    assert len(pauses) >= whole.n_points // 300 - 2
+    assert pauses == sorted(pauses) and 0.1 < pauses[0] and pauses[-1] <= 1.0
+    np.testing.assert_array_equal(paused.points, whole.points)
+    np.testing.assert_array_equal(paused.cells_of("triangle"), whole.cells_of("triangle"))
+
+    progress = Progress()
+    calls = []
+
+    def cancel_at_third_pause(phase, fraction):
+        if phase.startswith("refinement ("):
+            calls.append(phase)
+            if len(calls) == 3:
+                progress.cancel()
+
+    progress._callback = cancel_at_third_pause
+    with pytest.raises(Cancelled):
+        refine.refine(square(), 30, max_area=2e-4, size=float("inf"), progress=progress)
+    assert len(calls) == 3  # it stopped at the pause after the cancel, not at the end

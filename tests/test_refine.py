@@ -227,6 +227,48 @@ def test_quality_against_triangle(loops, q):
     assert rep.min_angle >= q
 
 
+
+def random_star(seed):
+    """The benchmark's random star with a hole (bench/refine.py), for another seed."""
+    rng = np.random.default_rng(seed)
+    t = 2 * np.pi * (np.arange(40) + 0.5 * rng.random(40)) / 40
+    rad = 0.6 + 0.4 * rng.random(40)
+    return [np.column_stack([rad * np.cos(t), rad * np.sin(t)]), circle((0.05, 0), 0.25, 10)]
+
+
+@pytest.mark.parametrize("q", [30.0, 33.0])
+def test_element_count_near_triangles_over_random_stars(q):
+    """Over 20 random stars (about 100 triangles each, where one point more or less is 1%), meshcore's
+    count stays within 10% of Triangle's on average.  With diametral circles instead of Triangle's
+    lenses this was 17% at 33 degrees."""
+    ratios = []
+    for seed in range(20):
+        d = PlanarDomain.from_loops(random_star(seed))
+        mesh, _ = refine(d, q, size=math.inf)
+        ratios.append(len(mesh.cells_of("triangle")) / triangle_count(d, f"pq{q:g}Q"))
+    assert np.mean(ratios) <= 1.10, ratios
+
+
+@pytest.mark.parametrize("q", [20.0, 30.0, 33.0])
+def test_no_segment_piece_is_left_encroached(q):
+    """Refinement ends only when no vertex sees a segment piece at 180 - 2 q degrees or more (its diametral
+    lens) from inside the domain: the in-domain triangle on each boundary piece has its apex angle below that."""
+    loops = random_star(3)
+    d = PlanarDomain.from_loops(loops)
+    mesh, _ = refine(d, q, size=math.inf)
+    P, T = mesh.points[:, :2], mesh.cells_of("triangle")
+    apex_of = {}
+    for t in T:
+        for i in range(3):
+            apex_of[(t[(i + 1) % 3], t[(i + 2) % 3])] = t[i]
+            apex_of[(t[(i + 2) % 3], t[(i + 1) % 3])] = t[i]
+    worst = 0.0
+    for u, v in mesh.cells_of("line"):
+        w = apex_of[(u, v)]
+        a, b = P[u] - P[w], P[v] - P[w]
+        worst = max(worst, math.degrees(math.acos(np.dot(a, b) / np.hypot(*a) / np.hypot(*b))))
+    assert worst < 180.0 - 2.0 * q + 1e-9
+
 def test_area_bound_and_regions():
     # two regions split by a diagonal chord, each with its own area bound
     pts = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)

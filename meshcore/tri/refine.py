@@ -15,10 +15,13 @@ points are inserted until every triangle is good:
 
 Rules (Shewchuk 2002):
 
-1. A segment is *encroached* when a vertex lies strictly inside its diametral
-   circle (the angle the segment subtends there exceeds 90 degrees; Ruppert's
-   rule, not Chew's lens).  Triangle apices next to segments are checked.
-   Encroached segments are split first.
+1. A segment is *encroached* when a vertex lies in its diametral lens: the
+   angle the segment subtends there is obtuse and at least 180 - 2 theta
+   degrees for the bound theta (Triangle's default; Ruppert's whole
+   diametral circle, 90 degrees, is kept for conforming Delaunay, where every
+   segment must be a Delaunay edge).  Lenses split fewer segments for the
+   same angle bound (Shewchuk 2002 shows the termination argument holds with
+   them).  Triangle apices next to segments are checked.  Encroached segments are split first.
 2. A bad triangle's new point is its off-centre (Üngör 2004; Triangle's
    constant 0.475 cot(theta/2) along the shortest edge's bisector) when that
    is nearer the shortest edge than the circumcentre, else the circumcentre.
@@ -100,6 +103,8 @@ _DONE = 0
 _TOO_MANY = 1
 _STUCK = 2
 _ROOM = 3  # an array is too small: grow it and call again
+_PAUSE = 4  # st[_PAUSE_AT] points reached: report progress, take a cancel, call again
+PAUSE_EVERY = 100_000  # points between two pauses (about a tenth of a second of work)
 
 
 # -- the queue ---------------------------------------------------------------------------
@@ -292,8 +297,16 @@ def _new_point(xy, tri, t, offk):
 
 
 @njit(**_JIT)
-def _encroached(xy, tri, half, reg, e, both):
-    """Does the apex of a triangle beside segment edge e lie strictly inside its diametral circle?
+def _in_lens(ux, uy, vx, vy, wx, wy, lens2):
+    """Does w lie in the diametral lens of u-v: angle u-w-v obtuse and, when lens2 = cos^2(2 theta) > 0, at
+    least 180 - 2 theta degrees (lens2 = 0: the whole diametral circle)?"""
+    dot = (ux - wx) * (vx - wx) + (uy - wy) * (vy - wy)
+    return dot < 0.0 and dot * dot >= lens2 * ((ux - wx) ** 2 + (uy - wy) ** 2) * ((vx - wx) ** 2 + (vy - wy) ** 2)
+
+
+@njit(**_JIT)
+def _encroached(xy, tri, half, reg, e, both, lens2):
+    """Does the apex of a triangle beside segment edge e lie in its diametral lens (``_in_lens``)?
 
     Only in-domain triangles count unless ``both`` (conforming Delaunay: a vertex in a hole or outside
     encroaches as well).
@@ -304,7 +317,7 @@ def _encroached(xy, tri, half, reg, e, both):
     for f in (np.int64(e), np.int64(half[e])):
         w = tri[_prv(f)]
         if (w >= 0 and (both or reg[f // 3] >= 0)
-                and (xy[u, 0] - xy[w, 0]) * (xy[v, 0] - xy[w, 0]) + (xy[u, 1] - xy[w, 1]) * (xy[v, 1] - xy[w, 1]) < 0.0):
+                and _in_lens(xy[u, 0], xy[u, 1], xy[v, 0], xy[v, 1], xy[w, 0], xy[w, 1], lens2)):
             out = True
     _hold(xy, tri, half, reg)
     return out
@@ -347,12 +360,12 @@ WORK = ("pops", "stale_pops", "walk_steps", "cavity_triangles", "flips", "reject
 # the kernel's state between calls: queue counts, mesh counts, the point whose star is pending, and,
 # when it stops for room, the sizes it needs
 (_NH, _NQ, _NPTS, _NT, _STAMP, _PENDING, _FAILS, _ITERS, _NEED_PTS, _NEED_TRI, _NEED_HEAP, _NEED_SEGQ, _NL,
- _NEED_STACK) = range(14)
+ _NEED_STACK, _PAUSE_AT) = range(15)
 
 
 @njit(**_JIT)
 def _seed(xy, tri, half, cons, reg, hv, vseg, seeds, marea, b2, apex, segu, segv, n0, hkey, hrow, lrow, segq, st,
-          split, both):
+          split, both, lens2):
     """Queue the encroached segments (when ``split``) and the bad triangles among ``seeds`` (room: one row per
     edge / seed)."""
     nh = st[_NH]
@@ -361,7 +374,7 @@ def _seed(xy, tri, half, cons, reg, hv, vseg, seeds, marea, b2, apex, segu, segv
     nt = st[_NT]
     for e in range(3 * nt if split else 0):
         if (cons[e] != 0 and e < half[e] and (both or reg[e // 3] >= 0 or reg[half[e] // 3] >= 0)
-                and _encroached(xy, tri, half, reg, e, both)):
+                and _encroached(xy, tri, half, reg, e, both, lens2)):
             segq[nq, 0] = tri[e]
             segq[nq, 1] = tri[_nxt(e)]
             nq += 1
@@ -379,7 +392,7 @@ def _seed(xy, tri, half, cons, reg, hv, vseg, seeds, marea, b2, apex, segu, segv
 
 @njit(**_JIT)
 def _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, lrow, segq, found, st, work, marea, b2,
-                 offk, apex, segu, segv, n0, max_points, shell, split, both):
+                 offk, apex, segu, segv, n0, max_points, shell, split, both, lens2):
     """Split encroached segments and bad triangles until none is left (sizes known so far).
 
     ``split`` False (no Steiner points on segments): a bad triangle whose new point would cross or
@@ -411,6 +424,9 @@ def _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, 
                 break
             if npts >= max_points:
                 status = _TOO_MANY
+                break
+            if npts >= st[_PAUSE_AT]:
+                status = _PAUSE
                 break
             # room for one more point, two more triangles, a requeue and the segments of a rejection
             if (npts + 1 > xy.shape[0] or 3 * (nt + 2) > tri.shape[0] or nt + 2 > reg.shape[0]
@@ -557,8 +573,8 @@ def _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, 
                             uc = tri[ec]
                             vc = tri[_nxt(ec)]
                             if cons[ec] != 0:
-                                if (k < found.shape[0] and (xy[uc, 0] - px) * (xy[vc, 0] - px)
-                                        + (xy[uc, 1] - py) * (xy[vc, 1] - py) < 0.0):
+                                if k < found.shape[0] and _in_lens(xy[uc, 0], xy[uc, 1], xy[vc, 0], xy[vc, 1],
+                                                                   px, py, lens2):
                                     found[k] = ec
                                     k += 1
                                 continue
@@ -729,7 +745,7 @@ def _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, 
             elif not both:
                 continue
             for f in (e, _nxt(e), _prv(e)):
-                if split and cons[f] != 0 and _encroached(xy, tri, half, reg, f, both):
+                if split and cons[f] != 0 and _encroached(xy, tri, half, reg, f, both, lens2):
                     segq[nq, 0] = tri[f]
                     segq[nq, 1] = tri[_nxt(f)]
                     nq += 1
@@ -979,7 +995,7 @@ def _non_delaunay_pieces(xy, tri, half, cons, reg, nt, npts, rank, n, pts, seg_i
 
 
 def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=None, max_points=None, seed: int = 0,
-           split_boundary: bool = True, conforming: bool = False):
+           split_boundary: bool = True, conforming: bool = False, progress=None):
     """A quality mesh of ``domain`` by Delaunay refinement, and a ``RefineReport``; see the module docstring.
 
     ``min_angle`` in degrees, (0, 34]; ``max_area`` a global area bound (the
@@ -993,8 +1009,13 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     the report lists them).  ``conforming=True`` (Triangle's -D): segments are
     split until every piece is an edge of the Delaunay triangulation of the
     mesh's nodes, so every triangle's circumcircle is empty of all nodes.
+    ``progress`` (``meshcore.progress.Progress``) hears of every ``PAUSE_EVERY`` points inserted, and a
+    cancel stops the kernel there (``Cancelled``).
     """
     t0 = time.perf_counter()
+    from ..progress import Progress
+
+    progress = progress or Progress()
     if conforming and not split_boundary:
         raise MeshError("conforming=True splits segments until they are Delaunay edges, so it cannot be combined "
                         "with split_boundary=False.")
@@ -1026,7 +1047,9 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     seg_in = domain.segments
 
     # the CDT, as cdt_full builds it, kept as the kernel's arrays
+    progress.update("constrained triangulation", 0.0)
     c = triangulate_domain(domain, seed)
+    progress.update("refinement", 0.1)
     xy, tri, half, cons, nt, npts, rank, kv = c.xy, c.tri, c.half, c.cons, c.nt, c.npts, c.rank, c.kv
     alive, region = c.alive, c.region
     R = len(domain.regions)
@@ -1051,6 +1074,9 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     b2 = (1.0 / (2.0 * math.sin(math.radians(min_angle)))) ** 2
     c = math.cos(math.radians(min_angle))
     offk = OFF_CENTRE * math.sqrt((1.0 + c) / (1.0 - c))
+    # Triangle's diametral lenses: a point encroaches a segment when it sees it at 180 - 2 min_angle degrees or
+    # more, not just 90 (fewer segment splits, same angle bound); conforming Delaunay needs the whole circle
+    lens2 = 0.0 if conforming else math.cos(math.radians(2.0 * min_angle)) ** 2
     # the kernel's arrays, with room to grow (the kernel asks for more when it needs it)
     cap_t = 2 * nt + 16
     if np.any(marea > 0):  # an area bound: about 1.6 triangles per bound's worth of area (equilateral-ish)
@@ -1078,8 +1104,11 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     lrow = np.zeros((cap_t, 4), dtype=np.int64)
     segq = np.zeros((3 * cap_t, 2), dtype=np.int64)
     found = np.empty(16, dtype=np.int64)
-    st = np.zeros(14, dtype=np.int64)
+    st = np.zeros(15, dtype=np.int64)
     st[_NPTS] = npts
+    st[_PAUSE_AT] = npts + PAUSE_EVERY
+    bounded = bool(np.any(marea > 0))
+    expected = max(cap_t // 2, 1)  # about the points an area bound asks for
     st[_NT] = nt
     st[_PENDING] = -1
     work = np.zeros(len(WORK), dtype=np.int64)
@@ -1113,11 +1142,17 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
         lrow = _resized(lrow, _grown(lrow.shape[0], len(seeds) + 1))
         segq = _resized(segq, _grown(segq.shape[0], 3 * nt + int(st[_NQ]) + found.shape[0]))
         _seed(xy, tri, half, cons, reg, hv, vseg, seeds.astype(np.int64), marea, b2, apex, segu, segv, np.int64(n),
-              hkey, hrow, lrow, segq, st, split, both)
+              hkey, hrow, lrow, segq, st, split, both, lens2)
         while True:
             status = _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, lrow, segq, found, st,
                                   work, marea, b2, offk, apex, segu, segv, np.int64(n), np.int64(max_points), shell,
-                                  split, both)
+                                  split, both, lens2)
+            if status == _PAUSE:
+                done = int(st[_NPTS])
+                frac = min(0.95, done / expected) if bounded else done / (done + expected)
+                progress.update(f"refinement ({done:,} points)", 0.1 + 0.9 * frac)
+                st[_PAUSE_AT] = done + PAUSE_EVERY
+                continue
             if status != _ROOM:
                 break
             cp = _grown(xy.shape[0], int(st[_NEED_PTS]))
