@@ -49,7 +49,8 @@ def test_checker_rejects_a_wrong_mesh():
 
 
 def test_unit_square_uniform_quality_and_size():
-    """Measured at h = 0.02: mean radius ratio 0.99746, harmonic 0.99736, smallest angle 42.04 degrees.
+    """Measured at h = 0.02: mean radius ratio 0.99745, harmonic 0.99736, smallest angle 44.7 degrees (42.0
+    before the polish).
 
     (Gmsh's Frontal-Delaunay: 0.99713, 43.8 degrees; bench/frontal.py.)
     """
@@ -60,13 +61,29 @@ def test_unit_square_uniform_quality_and_size():
     rr = quality.measure(m, "radius_ratio")
     assert rr.mean() >= 0.997
     assert len(rr) / np.sum(1.0 / rr) >= 0.996
-    assert r.smallest_angle >= 40.5
-    assert quality.measure(m, "min_angle").min() >= 40.5
+    assert r.smallest_angle >= 44.0
+    assert quality.measure(m, "min_angle").min() >= 44.0
     _, L = edge_lengths(m)
     assert abs(L.mean() / h - 1.0) <= 0.2
     # about the count of equilateral triangles of side h that fill the square
     assert 0.85 <= len(rr) / (1.0 / (np.sqrt(3) / 4 * h * h)) <= 1.15
     assert not r.budget_hit
+
+
+@pytest.mark.parametrize("case", ["square", "plate"])
+def test_polish_lifts_the_smallest_angle_and_keeps_the_mesh_constrained_delaunay(case):
+    from meshcore.optimize.swap import flip_sequence
+
+    plate = np.array([[0, 0], [4, 0], [4, 2], [0, 2]], float)
+    outers, holes = ([square()], []) if case == "square" else ([plate], [circle((1, 1), 0.5, 64),
+                                                                        circle((3, 1), 0.3, 48)])
+    d = PlanarDomain.from_loops(outers + holes)
+    raw, _ = frontal(d, size=0.05, polish_below=0)
+    m, r = frontal(d, size=0.05)
+    check_mesh(d, m, outers, holes)
+    assert r.smallest_angle > quality.measure(raw, "min_angle").min() + 0.5
+    assert quality.measure(m, "radius_ratio").mean() >= quality.measure(raw, "radius_ratio").mean() - 1e-3
+    assert len(flip_sequence(m, mode="delaunay")[1]) == 0  # exact incircle: no edge would flip
 
 
 def test_min_angle_is_checked_and_reported():

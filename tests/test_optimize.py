@@ -338,6 +338,25 @@ def test_optimize_never_lowers_the_worst_quality(kind, nx, ny, jitter, seed, met
     assert worst(out, metric)[0] >= worst(m, metric)[0]
 
 
+
+@given(nx=st.integers(3, 7), ny=st.integers(3, 7), jitter=st.floats(0.1, 0.4), seed=st.integers(0, 2 ** 16),
+       below=st.floats(20.0, 50.0))
+@FAST
+def test_polish_moves_only_the_nodes_of_bad_triangles_and_never_lowers_the_worst(nx, ny, jitter, seed, below):
+    m = tri_grid(nx, ny, jitter, seed)
+    assume(planar_valid_input(m))
+    snap = snapshot(m)
+    out = smooth.polish(m, below=below)
+    assert_untouched(m, snap)
+    assert_common(m, out)
+    T = m.cells_of("triangle")
+    bad = quality.measure(m, "min_angle") < below
+    may_move = np.zeros(m.n_points, dtype=bool)
+    may_move[T[bad].ravel()] = True
+    moved = np.any(out.points != m.points, axis=1)
+    assert not np.any(moved & ~may_move)
+    assert worst(out, "shape_ratio")[0] >= worst(m, "shape_ratio")[0]
+
 def test_optimize_finds_the_best_position_of_a_lone_node():
     m = star_mesh()
     out = smooth.optimize(m, sweeps=1)

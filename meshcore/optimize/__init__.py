@@ -59,6 +59,7 @@ FEATURE_ANGLE = 20.0
 _LAZY = {
     "laplacian": ".smooth",
     "optimize": ".smooth",
+    "polish": ".smooth",
     "delaunay_flips": ".swap",
     "quality_flips": ".swap",
     "merge_short_edges": ".swap",
@@ -74,7 +75,7 @@ def __getattr__(name):
     raise AttributeError(f"module 'meshcore.optimize' has no attribute {name!r}")
 
 
-__all__ = ["laplacian", "optimize", "delaunay_flips", "quality_flips", "merge_short_edges", "element_quality",
+__all__ = ["laplacian", "optimize", "polish", "delaunay_flips", "quality_flips", "merge_short_edges", "element_quality",
            "smooth", "swap"]
 
 

@@ -36,6 +36,12 @@ Phases:
    cocircular ties), which gives the Mesh layout of ``cdt``: a triangle block
    with "region" cell data and entity ids, a line block with segment markers,
    classified nodes.
+5. polish: the nodes of triangles whose smallest angle is under
+   ``polish_below`` (46 degrees) are moved by max-min optimisation of their
+   stars (``optimize.polish``), where fronts met; if that makes an edge
+   non-Delaunay (exact test on the stars and a ring around them) the moved
+   points are triangulated again.  It lifts the smallest angle by 1.5 to 5
+   degrees for a mean radius-ratio change of about 1e-5 (docs/frontal.md).
 
 Guarantee: the mesh is a valid, counter-clockwise constrained Delaunay
 triangulation of the domain with every segment present as a union of edges.
@@ -57,7 +63,7 @@ from numba import njit
 
 from ..domain import PlanarDomain
 from ..flat import heap_pop, heap_push
-from ..mesh import Mesh
+from ..mesh import CellBlock, Mesh
 from ..predicates import orient2d
 from ..progress import Progress
 from .boundary import discretise
@@ -69,6 +75,7 @@ _JIT = dict(cache=True, nogil=True)
 
 TOL = 0.3  # accept R <= (1 + TOL) h / sqrt(3); Gmsh's frontal uses R / h < sqrt(2) / 2, about TOL = 0.22
 SMOOTH = 4  # Laplacian sweeps over the placed points before the final triangulation (0: none)
+POLISH_BELOW = 46.0  # degrees: triangles under this get their nodes polished (optimize.polish)
 GRID = 256  # background size grid: at most GRID x GRID cells over the bounding box
 SQ3 = np.sqrt(3.0)
 
@@ -401,7 +408,7 @@ def _triangulate_domain(dom: PlanarDomain, seed: int):
 
 
 def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed=0, tol=TOL, budget=None,
-            smooth=SMOOTH, keep_boundary=False, progress=None):
+            smooth=SMOOTH, keep_boundary=False, progress=None, polish_below=POLISH_BELOW):
     """A frontal-Delaunay mesh of ``domain`` and a ``FrontalReport``; see the module docstring.
 
     ``size``: as ``sizing.default_size`` (None: the local feature size; a
@@ -414,7 +421,8 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
     points (default: twice the points that would fill the bounding box at the
     sampled sizes, plus 1000).  ``keep_boundary``: use the segments as given
     instead of dividing them by the size field.  ``progress``: a ``meshcore.progress.Progress`` told
-    each phase (cancel stops there).
+    each phase (cancel stops there).  ``polish_below``: the smallest angle under which a triangle's nodes
+    are polished (0: no polish).
     """
     progress = progress or Progress()
     field_ = method_field(domain, size, min_angle, max_area, "frontal")
@@ -452,6 +460,9 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
                          pm)
     progress.update("extract", 0.85)
     mesh, crep = cdt_full(final, seed)
+    if polish_below:
+        progress.update("polish", 0.9)
+        mesh, crep = _polish(mesh, crep, final, float(polish_below), seed)
     ang = _angles(mesh)
     smallest = float(ang.min()) if len(ang) else 0.0
     violations = 0 if min_angle is None else int(np.count_nonzero(ang < float(min_angle)))
@@ -460,6 +471,43 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
                            min_angle=None if min_angle is None else float(min_angle), violations=violations,
                            above_area=len(area_excess(mesh, domain, max_area)), cdt=crep)
     return mesh, report
+
+
+def _polish(mesh, crep, final, below, seed):
+    """``optimize.polish`` of the triangles under ``below`` degrees, keeping the mesh constrained Delaunay.
+
+    Moving a node can make an edge of its star non-Delaunay; the stars and one ring of triangles around
+    them are checked by exact incircle tests (``swap.flip_sequence``), and if any edge would flip, the
+    polished points are triangulated again by ``cdt_full`` (the same domain: boundary nodes only slide
+    along their straight segments).  On the benchmark cases no edge needed it.
+    """
+    from ..optimize import polish
+    from ..optimize.swap import flip_sequence
+
+    polished = polish(mesh, below)
+    moved = np.any(polished.points != mesh.points, axis=1)
+    if not moved.any():
+        return mesh, crep
+    T = mesh.cells_of("triangle")
+    near = np.zeros(mesh.n_points, dtype=bool)
+    near[T[moved[T].any(axis=1)].ravel()] = True
+    ring = near[T].any(axis=1)
+    nodes, local = np.unique(T[ring], return_inverse=True)
+    inside = np.zeros(mesh.n_points, dtype=bool)
+    inside[nodes] = True
+    renum = np.full(mesh.n_points, -1, dtype=np.int64)
+    renum[nodes] = np.arange(len(nodes))
+    L = mesh.cells_of("line")
+    keep = inside[L].all(axis=1)
+    # segments (and so region borders) are lines of the submesh: they never flip
+    sub = Mesh(polished.points[nodes], [CellBlock("triangle", local.reshape(-1, 3)), CellBlock("line", renum[L[keep]])])
+    if len(flip_sequence(sub, mode="delaunay")[1]):
+        P = final.points.copy()
+        ok = crep.point_index >= 0
+        P[ok] = polished.points[crep.point_index[ok], :2]
+        again = PlanarDomain(P, final.segments, final.segment_markers, final.holes, final.regions, final.point_markers)
+        return cdt_full(again, seed)
+    return polished, crep
 
 
 def _angles(mesh: Mesh) -> np.ndarray:
