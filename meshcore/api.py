@@ -72,7 +72,12 @@ def planar_mesh(
         raise MeshError("A conforming Delaunay mesh splits segments, so it cannot keep the boundary as given.")
     progress = progress or Progress()
     times = {}
-    progress.update("size field", 0.0)
+    # crossings, T-junctions and coincident points resolved once, before sizes and the boundary's division
+    progress.update("planarise", 0.0)
+    t = time.perf_counter()
+    domain, notes = boundary.planarise(domain)
+    times["planarise"] = time.perf_counter() - t
+    progress.update("size field", 0.02)
     t = time.perf_counter()
     field = sizing.default_size(domain.points, domain.segments, size)
     times["size field"] = time.perf_counter() - t
@@ -119,7 +124,7 @@ def planar_mesh(
         "min_angle_bound": angle if method == "delaunay" else min_angle,
         "above_area_bound": int(len(regions.area_excess(mesh, domain, max_area))),
         "times": times,
-        "input": (rep.summary() if hasattr(rep, "summary") else []) + ([fixed] if fixed else []),
+        "input": notes + (rep.summary() if hasattr(rep, "summary") else []) + ([fixed] if fixed else []),
     }
     return mesh, report
 

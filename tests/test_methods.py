@@ -44,9 +44,23 @@ def test_every_method_keeps_regions_and_the_boundary_division(method):
     right = left + (1, 0)
     check_planar_mesh(d, mesh, [square], [circle((0.5, 0.5), 0.2, 12)], region_rings=[(left, 3), (right, 7)])
     kept, _ = api.planar_mesh(d, method, size=0.08, keep_boundary=True)
-    # the boundary as given: its lines are exactly the input segments
+    # the boundary as given: its lines are exactly the input segments, their nodes where they were given
     assert len(kept.cells_of("line")) == len(segs)
+    L = kept.cells_of("line")
+    assert np.array_equal(np.unique(kept.points[L.ravel(), :2], axis=0), np.unique(pts, axis=0))
     assert quality.measure(kept, "min_angle").min() > 0
+
+
+@pytest.mark.parametrize("method", api.PLANAR_METHODS)
+def test_input_points_on_straight_runs_stay_where_they_are(method):
+    """A boundary given with points in the middle of straight runs (an octagon of a square's corners and
+    midpoints): smoothing and polishing may slide the nodes they placed along a straight run, never an input
+    point (check_planar_mesh finds each segment between its exact input ends)."""
+    ring = np.array([(0, 0), (0.5, 0), (1, 0), (1, 0.5), (1, 1), (0.5, 1), (0, 1), (0, 0.5)], float)
+    d = PlanarDomain.from_loops([ring])
+    for size in (0.05, 0.13):
+        mesh, _ = api.planar_mesh(d, method, size=size)
+        check_planar_mesh(d, mesh, [ring])
 
 
 @pytest.mark.parametrize("method", [m for m in api.PLANAR_METHODS if m != "delaunay"])
@@ -64,3 +78,19 @@ def test_a_given_angle_bound_is_honoured_by_every_method(method, bound):
     # with keep_boundary the finishing refinement splits no boundary piece either
     kept, _ = api.planar_mesh(d, method, size=0.15, min_angle=bound, keep_boundary=True)
     assert len(kept.cells_of("line")) == len(d.segments)
+
+
+@pytest.mark.parametrize("method", api.PLANAR_METHODS)
+def test_crossing_segments_t_junctions_and_coincident_points(method):
+    """Two crossing internal segments, a third ending on their crossing, a segment through a vertex and a
+    point given twice: every method meshes the arrangement (crossings split at nodes, said in the report)."""
+    sq = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)
+    pts = np.vstack([sq, [(0.2, 0.2), (0.8, 0.8), (0.2, 0.8), (0.8, 0.2), (0.5, 0.1), (0.5, 0.5), (0.2, 0.2),
+                          (0.1, 0.5), (0.35, 0.5)]])
+    segs = np.array([(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (6, 7), (8, 9), (10, 1), (11, 12)])
+    d = PlanarDomain(pts, segs)
+    mesh, report = api.planar_mesh(d, method, size=0.1)
+    check_planar_mesh(d, mesh, [sq])
+    assert any("crossing" in line for line in report["input"]), report["input"]
+    P = mesh.points[:, :2]
+    assert np.any(np.all(P == (0.5, 0.5), axis=1))  # the crossing is a node

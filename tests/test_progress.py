@@ -28,7 +28,7 @@ def test_phases_are_reported_in_order_ending_done(method):
     seen = []
     planar_mesh(square(), method, size=0.1, smooth=True, progress=Progress(lambda p, f: seen.append((p, f))))
     phases = [p for p, _ in seen]
-    assert phases[0] == "size field" and phases[-1] == "done" and method in phases and "smooth" in phases
+    assert phases[:2] == ["planarise", "size field"] and phases[-1] == "done" and method in phases and "smooth" in phases
     fractions = [f for _, f in seen]
     assert fractions == sorted(fractions) and fractions[-1] == 1.0
 

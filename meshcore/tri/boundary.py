@@ -57,3 +57,29 @@ def discretise(domain: PlanarDomain, size) -> PlanarDomain:
     if domain.point_markers is not None:
         point_markers = np.concatenate([domain.point_markers, np.repeat(domain.segment_markers, pieces - 1)])
     return PlanarDomain(np.vstack([p, new_pts]), segs, markers, domain.holes, domain.regions, point_markers)
+
+
+def planarise(domain: PlanarDomain):
+    """The domain's segments as a planar straight-line graph, and what was done to make it one.
+
+    Methods that build on the boundary alone (quadtree, advancing front) need segments that meet only at
+    their ends.  The constrained Delaunay triangulation's recovery (``cdt``) already makes that
+    arrangement: coincident points merged, crossings split at a new node, a segment through a vertex split
+    there, overlapping collinear segments merged; its lines are the pieces.  Returns ``(domain, notes)``:
+    the same domain object and no notes when nothing needed it, else a domain whose points are the CDT's
+    nodes (input order, then the new ones; points in holes left out) and whose segments are its lines,
+    with their markers, and the CDT report's sentences.
+    """
+    from .cdt import cdt_full
+
+    mesh, rep = cdt_full(domain)
+    if not (len(rep.merged_points) or len(rep.intersections) or len(rep.vertex_splits) or len(rep.overlaps)):
+        return domain, []
+    line = next(b for b in mesh.cells if b.type == "line")
+    pm = None
+    if domain.point_markers is not None:
+        pm = np.zeros(mesh.n_points, dtype=np.int32)
+        ok = rep.point_index >= 0
+        pm[rep.point_index[ok]] = domain.point_markers[ok]
+    out = PlanarDomain(mesh.points[:, :2].copy(), line.data, line.entity, domain.holes, domain.regions, pm)
+    return out, [s for s in rep.summary() if "hole seed" not in s and "region seed" not in s]
