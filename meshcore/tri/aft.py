@@ -49,6 +49,9 @@ Phases:
    h = 0.005: mean radius ratio 0.99924 and smallest angle 41.1 degrees in
    0.04 s, against 0.99919 and 38.8 in 0.35 s with optimize's constrained
    smoothing and quality swaps.
+5. polish: the stars of the worst triangles (under ``POLISH_BELOW``
+   degrees, at most 1% of them) are smoothed by max-min optimisation
+   (``optimize.polish``); every boundary node stays, as the front had it.
 
 Sizes inside the kernel come from a bilinear background grid of h
 (``frontal._size_grid``).  With ``keep_boundary``, a segment longer than
@@ -104,6 +107,7 @@ SHRINK, STRETCH = 0.55, 2.0  # delta is clamped to [SHRINK L, STRETCH L]
 REDUCED = (0.7, 0.45, 0.25)  # heights (of the ideal one) tried when every candidate failed
 BIN = 0.2  # facets are taken shortest first; with BIN > 0 by length bins of that relative width, oldest first
 SWEEPS = 5  # Laplacian sweeps of the final smoothing
+POLISH_BELOW = 46.0  # degrees: the worst triangles under this get their stars polished (optimize.polish)
 OVERSIZED = 1.5  # a segment longer than this times h grades the sizes around it (``_boundary_grading``)
 GRADE = 0.7  # ... by this slope, about the fastest a front shrinks
 TRIES = 3  # a facet is postponed at most this many times before it is left to the pocket fallback
@@ -922,6 +926,11 @@ def aft(domain: PlanarDomain, size=None, min_angle=None, max_area=None, keep_bou
         points = _improve(points, tris, len(dom.points))
     progress.update("assemble", 0.8)
     mesh = assemble(_meshed_part(dom, front), points, tris)
+    if smooth:  # where fronts met: max-min smoothing of the worst triangles' stars (optimize.polish)
+        progress.update("polish", 0.9)
+        from ..optimize import polish
+
+        mesh = polish(mesh, POLISH_BELOW, slide=False)  # the boundary's nodes stay, as the front had them
     t3 = time.perf_counter()
     from .. import quality
 
