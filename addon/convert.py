@@ -89,16 +89,37 @@ def mesh_to_blender(name: str, mesh: Mesh):
     blocks = [mesh.cells[i] for i in mesh.element_blocks() if mesh.cells[i].dim == 2]
     sizes = np.concatenate([np.full(len(b), b.data.shape[1], np.int64) for b in blocks]) if blocks else np.zeros(0, np.int64)
     corners = np.concatenate([b.data.ravel() for b in blocks]) if blocks else np.zeros(0, np.int64)
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if len(sizes) else sizes
     me = bpy.data.meshes.new(name)
-    me.vertices.add(mesh.n_points)
-    me.vertices.foreach_set("co", mesh.points.astype(np.float32).ravel())
+    set_geometry(me, mesh.points, sizes, corners)
+    return me
+
+
+def set_geometry(me, points: np.ndarray, sizes: np.ndarray, corners: np.ndarray) -> None:
+    """Replace the geometry of ``me`` (an empty or existing mesh) by these vertices and faces, in this order.
+
+    Every attribute on the old geometry goes with it (ID properties and materials stay).
+    """
+    sizes = np.asarray(sizes, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if len(sizes) else sizes
+    me.clear_geometry()
+    me.vertices.add(len(points))
+    me.vertices.foreach_set("co", np.asarray(points, dtype=np.float32).ravel())
     me.loops.add(len(corners))
-    me.loops.foreach_set("vertex_index", corners.astype(np.int32))
+    me.loops.foreach_set("vertex_index", np.asarray(corners, dtype=np.int32))
     me.polygons.add(len(sizes))
     me.polygons.foreach_set("loop_start", starts.astype(np.int32))
     me.update(calc_edges=True)
-    return me
+
+
+def write_face_int(me, name: str, values: np.ndarray) -> None:
+    """An INT attribute on the FACE domain (replaced if it exists with another type)."""
+    attr = me.attributes.get(name)
+    if attr is not None and (attr.domain != "FACE" or attr.data_type != "INT"):
+        me.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = me.attributes.new(name, "INT", "FACE")
+    attr.data.foreach_set("value", np.ascontiguousarray(values, dtype=np.int32))
 
 
 def write_face_float(me, name: str, values: np.ndarray) -> None:
@@ -184,6 +205,41 @@ def read_planar(obj, depsgraph) -> PlanarArrays:
         if len(mats):
             me.polygons.foreach_get("material_index", mats)
         return PlanarArrays(fa.points, fa.sizes, fa.corners, ev_.reshape(-1, 2).astype(np.int64), seams, mats.astype(np.int64))
+    finally:
+        ev.to_mesh_clear()
+
+
+@dataclass
+class SolidArrays:
+    """What the volume meshers need from an object: its closed surface and what groups it into model faces."""
+
+    faces: FaceArrays  # world space
+    materials: np.ndarray  # (f,) material index per face
+    face_sets: np.ndarray  # (f,) sculpt face set per face (0 when there are none)
+    sharp: np.ndarray  # (e, 2) vertex pairs of the edges marked sharp
+
+
+def read_solid(obj, depsgraph) -> SolidArrays:
+    """The evaluated mesh of a mesh object in world space, with its face materials, face sets and sharp edges."""
+    ev = obj.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    try:
+        fa = read_faces(me, ev.matrix_world)
+        nf, ne = len(fa.sizes), len(me.edges)
+        mats = np.zeros(nf, dtype=np.int32)
+        if nf:
+            me.polygons.foreach_get("material_index", mats)
+        sets = np.zeros(nf, dtype=np.int32)
+        attr = me.attributes.get(".sculpt_face_set")
+        if attr is not None and attr.domain == "FACE" and attr.data_type == "INT" and nf:
+            attr.data.foreach_get("value", sets)
+        ev_ = np.empty(ne * 2, dtype=np.int32)
+        me.edges.foreach_get("vertices", ev_)
+        sharp = np.zeros(ne, dtype=bool)
+        if ne:
+            me.edges.foreach_get("use_edge_sharp", sharp)
+        edges = ev_.reshape(-1, 2).astype(np.int64)
+        return SolidArrays(fa, mats.astype(np.int64), sets.astype(np.int64), edges[sharp])
     finally:
         ev.to_mesh_clear()
 

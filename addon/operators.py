@@ -12,6 +12,7 @@ import math
 
 import bpy
 import numpy as np
+from bpy_extras.io_utils import ExportHelper
 
 from . import colors, convert
 from .jobs import BackgroundJob, live
@@ -253,6 +254,32 @@ class AUTOMESH_OT_check(bpy.types.Operator):
 PLANAR_TYPES = {"MESH", "CURVE", "FONT"}
 # the panel's method -> meshcore.api's
 PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
+# tetrahedra: the panel's method -> meshcore.api.volume_mesh's.  The tetrahedral Delaunay mesher joins as
+# "DELAUNAY": "delaunay" (and in properties.TET_METHODS); volume_options already passes its radius_edge.
+VOLUME_METHOD = {"OCTREE": "octree"}
+
+
+def volume_options(op) -> dict:
+    """The method-specific arguments of api.volume_mesh."""
+    return {"radius_edge": op.radius_edge} if op.method == "DELAUNAY" else {}
+
+
+class Refusal:
+    """A surface a volume mesher refused: the sentence, and what to select on the source."""
+
+    def __init__(self, index, message, lines, faces, verts):
+        self.index, self.message, self.lines, self.faces, self.verts = index, message, lines, faces, verts
+
+
+def _triangle_faces(surface, order):
+    """Source face of each triangle ``tet.surface.triangles_of`` makes of ``faces_to_mesh``'s blocks."""
+    parts, lo = [], 0
+    for b in surface.cells:
+        k = b.data.shape[1]
+        for _ in range(1, k - 1):
+            parts.append(order[lo:lo + len(b)])
+        lo += len(b)
+    return np.concatenate(parts) if parts else np.zeros(0, np.int64)
 
 
 class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
@@ -270,6 +297,28 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
         return BackgroundJob.invoke(self, context, event)
 
     def prepare(self, context):
+        if self.element_type == "TET":
+            if self.method not in VOLUME_METHOD:
+                self.report({"ERROR"}, f"The {self._label()} method makes no tetrahedra yet; choose "
+                            f"{' or '.join(m.title() for m in VOLUME_METHOD)}.")
+                return None
+            return self.prepare_volume(context)
+        if self.method not in PLANAR_METHOD:
+            self.report({"ERROR"}, f"The {self._label()} method makes tetrahedra, not triangles; choose Tetrahedra "
+                        "as the element type or a triangle method.")
+            return None
+        return self.prepare_planar(context)
+
+    def work(self, inputs, progress):
+        return (self.work_volume if self.element_type == "TET" else self.work_planar)(inputs, progress)
+
+    def finish(self, context, inputs, results):
+        return (self.finish_volume if self.element_type == "TET" else self.finish_planar)(context, inputs, results)
+
+    def _label(self):
+        return self.bl_rna.properties["method"].enum_items[self.method].name
+
+    def prepare_planar(self, context):
         """(object, domain, plane) per selected object, read on the main thread; None after an error."""
         from ..meshcore import MeshError, planar
 
@@ -292,7 +341,7 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
                 inputs.append((obj, obj.name, obj.matrix_world.copy(), domain, plane))
         return inputs
 
-    def work(self, inputs, progress):
+    def work_planar(self, inputs, progress):
         """Mesh every domain (meshcore only: this may run in a worker thread)."""
         from ..meshcore import api, quality
 
@@ -315,7 +364,7 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
             results.append((mesh, report, values))
         return results
 
-    def finish(self, context, inputs, results):
+    def finish_planar(self, context, inputs, results):
         from ..meshcore import quality
 
         made, lines = [], []
@@ -333,6 +382,9 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
                 )
                 store_statistics(new.automesh, "radius_ratio", quality.statistics(values, "radius_ratio"))
                 lines.append(f"{new.name}: {report['triangles']:,} triangles, worst radius ratio {new.automesh.worst:.3f}")
+        return self.present(context, made, lines)
+
+    def present(self, context, made, lines):
         if not made:
             return {"CANCELLED"}
         for o in context.selected_objects:
@@ -343,6 +395,122 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
         show_attribute_colors(context)
         self.report({"INFO"}, "; ".join(lines))
         return {"FINISHED"}
+
+    # -- tetrahedra -------------------------------------------------------------------------
+
+    def prepare_volume(self, context):
+        """(object, name, matrix, SolidArrays, same topology as its own mesh, material names) per object."""
+        objects = split_selection(self, context, {"MESH"}, "meshes")
+        if not objects:
+            self.report({"ERROR"}, "Select at least one closed mesh object to fill with tetrahedra.")
+            return None
+        inputs = []
+        with ObjectMode(context):
+            depsgraph = context.evaluated_depsgraph_get()
+            for obj in objects:
+                solid = convert.read_solid(obj, depsgraph)
+                if not len(solid.faces.sizes):
+                    self.report({"ERROR"}, f"'{obj.name}' has no faces: a volume mesh needs a closed surface.")
+                    return None
+                same = solid.faces.same_topology(convert.read_faces(obj.data))
+                mats = [m.name if m is not None else "" for m in obj.data.materials]
+                inputs.append((obj, obj.name, obj.matrix_world.copy(), solid, same, mats))
+        return inputs
+
+    def work_volume(self, inputs, progress):
+        """Tetrahedralise every solid in world space and tag its boundary (meshcore only: worker thread)."""
+        from ..meshcore import MeshError, api
+        from ..meshcore.progress import Cancelled
+        from ..meshcore.tet import surface as closed, tags
+
+        results = []
+        for i, (_, name, matrix, solid, _, _) in enumerate(inputs):
+            fa = solid.faces
+            surface, order = convert.faces_to_mesh(fa)
+            try:
+                mesh, report = api.volume_mesh(surface, VOLUME_METHOD[self.method], size=self.size or None,
+                                               progress=progress.part(i, len(inputs), f"'{name}'"), **volume_options(self))
+            except Cancelled:
+                raise
+            except MeshError as e:
+                found = closed.closed_surface(surface)
+                if found.ok:
+                    raise MeshError(f"'{name}': {e}") from None
+                tri_face = _triangle_faces(surface, order)
+                tri_mesh = type(surface)(surface.points, [("triangle", found.triangles)])
+                faces = np.unique(tri_face[found.report.bad_elements(tri_mesh)])
+                verts = np.unique(np.concatenate([found.report.bad_nodes(), found.open_edges.ravel(),
+                                                  found.bowtie_vertices]).astype(np.int64))
+                return [Refusal(i, f"'{name}': {found.message()}", found.summary(), faces, verts)]
+            label = tags.model_faces(fa.sizes, fa.corners, len(fa.points), solid.sharp,
+                                     keys=[solid.materials, solid.face_sets])
+            triangles = closed.triangles_of(surface)
+            tag = tags.transfer(mesh.points, mesh.cells_of("triangle"), surface.points, triangles,
+                                label[_triangle_faces(surface, order)])
+            mesh = tags.tag_boundary(mesh, tag)
+            mesh.points = convert.to_local(matrix, mesh.points)
+            results.append((mesh, report, label))
+        return results
+
+    def finish_volume(self, context, inputs, results):
+        from . import volume
+
+        if results and isinstance(results[0], Refusal):
+            bad = results[0]
+            obj, _, _, _, same, _ = inputs[bad.index]
+            if live(obj):
+                result = obj.automesh
+                result.checked, result.valid = True, False
+                result.report.clear()
+                for line in bad.lines:
+                    result.report.add().text = line
+                if same:
+                    with ObjectMode(context):
+                        convert.select_elements(obj.data, faces=bad.faces, verts=bad.verts)
+            shown = " (the offending faces and vertices are selected)" if same else ""
+            self.report({"ERROR"}, bad.message + shown)
+            return {"CANCELLED"}
+        made, lines = [], []
+        with ObjectMode(context):
+            for (obj, name, _, solid, _, mats), (mesh, report, label) in zip(inputs, results):
+                if not live(obj):
+                    self.report({"WARNING"}, f"'{name}' was deleted while it was being meshed; skipped.")
+                    continue
+                new = self.make_volume_object(obj, mesh, label, solid.materials, mats)
+                volume.refresh(new)
+                made.append(new)
+                n_faces = len(np.unique(mesh.cells[1].entity))
+                lines.append(f"{new.name}: {report['tetrahedra']:,} tetrahedra, {report['points']:,} nodes, "
+                             f"{n_faces} boundary group(s), worst {new.automesh.metric.replace('_', ' ')} "
+                             f"{new.automesh.worst:.3g}")
+        return self.present(context, made, lines)
+
+    def make_volume_object(self, source, mesh, label, face_material, material_names):
+        """A new object beside the source, in its transform, holding the tetrahedra (addon/volume.py)."""
+        from . import volume
+
+        name = f"{source.name} {VOLUME_METHOD[self.method]}"
+        me = bpy.data.meshes.new(name)
+        for mat in source.data.materials:
+            me.materials.append(mat)
+        tags, first = np.unique(label, return_index=True)
+        tag_material = np.zeros(int(tags.max()) + 1 if len(tags) else 1, dtype=np.int32)
+        tag_material[tags] = face_material[first]
+        names, seen = {}, {}
+        for t, f in zip(tags.tolist(), first.tolist()):
+            m = int(face_material[f])
+            base = material_names[m] if 0 <= m < len(material_names) and material_names[m] else "surface"
+            seen[base] = seen.get(base, 0) + 1
+        for t, f in zip(tags.tolist(), first.tolist()):
+            m = int(face_material[f])
+            base = material_names[m] if 0 <= m < len(material_names) and material_names[m] else "surface"
+            names[t] = base if seen[base] == 1 and base != "surface" else f"{base} {t}"
+        volume.store(me, mesh, names, tag_material)
+        new = bpy.data.objects.new(name, me)
+        for coll in source.users_collection:
+            coll.objects.link(new)
+        new.matrix_world = source.matrix_world.copy()
+        return new
 
     def make_object(self, source, mesh):
         """A new object beside the source, in its transform, with its materials by region."""
@@ -462,6 +630,70 @@ class AUTOMESH_OT_swap(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (AUTOMESH_OT_quality, AUTOMESH_OT_check, AUTOMESH_OT_generate, AUTOMESH_OT_smooth, AUTOMESH_OT_swap)
+# file extension -> meshcore.io's format (through meshio; .msh as Gmsh 4.1 by meshcore.msh41)
+EXPORT_FORMATS = {".msh": "Gmsh 4.1", ".vtu": "VTK XML", ".inp": "Abaqus", ".mesh": "Medit"}
+
+
+class AUTOMESH_OT_export(bpy.types.Operator, ExportHelper):
+    """Write the active object's mesh to a solver file (Gmsh .msh 4.1, VTK .vtu, Abaqus .inp, Medit .mesh), with its boundary groups"""
+
+    bl_idname = "automesh.export"
+    bl_label = "Export Mesh"
+    bl_options = {"REGISTER"}
+
+    filename_ext = ".msh"
+    check_extension = None  # the extension chooses the format: keep the one the user typed
+    filter_glob: bpy.props.StringProperty(default="*.msh;*.vtu;*.inp;*.mesh", options={"HIDDEN"})
+
+    def execute(self, context):
+        import os
+
+        from ..meshcore import MeshError, io
+        from . import volume
+
+        obj = context.active_object
+        if obj is None or obj.type != "MESH":
+            self.report({"ERROR"}, "Make a mesh object active to export it.")
+            return {"CANCELLED"}
+        ext = os.path.splitext(self.filepath)[1].lower()
+        if ext not in EXPORT_FORMATS:
+            self.report({"ERROR"}, f"Cannot export to '{ext or self.filepath}': choose a file ending in "
+                        f"{', '.join(EXPORT_FORMATS)}.")
+            return {"CANCELLED"}
+        with ObjectMode(context):
+            mesh = volume.load(obj, world=True) if volume.is_volume(obj) else self.surface_mesh(context, obj)
+        if mesh.n_elements == 0:
+            self.report({"ERROR"}, f"'{obj.name}' has no faces to export.")
+            return {"CANCELLED"}
+        try:
+            io.write(mesh, self.filepath)
+        except MeshError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        counts = ", ".join(f"{len(b):,} {b.type}" for b in mesh.cells)
+        groups = sum(len(np.unique(b.entity[b.entity >= 0])) for b in mesh.cells)
+        self.report({"INFO"}, f"Wrote '{self.filepath}' ({EXPORT_FORMATS[ext]}): {counts}; {groups} physical group(s).")
+        return {"FINISHED"}
+
+    @staticmethod
+    def surface_mesh(context, obj):
+        """A surface or planar result as the viewport shows it (world space), each face on the model face of its
+        material (material index + 1), named by the material."""
+        fa = convert.read_evaluated(obj, context.evaluated_depsgraph_get())
+        mesh, order = convert.faces_to_mesh(fa)
+        material = np.zeros(len(fa.sizes), dtype=np.int32)
+        ev = obj.data
+        if len(ev.polygons) == len(fa.sizes):
+            ev.polygons.foreach_get("material_index", material)
+        lo = 0
+        for b in mesh.cells:
+            b.entity = material[order[lo:lo + len(b)]] + 1
+            lo += len(b)
+        mesh.field_data = {m.name: np.array([i + 1, 2]) for i, m in enumerate(ev.materials) if m is not None}
+        return mesh
+
+
+CLASSES = (AUTOMESH_OT_quality, AUTOMESH_OT_check, AUTOMESH_OT_generate, AUTOMESH_OT_smooth, AUTOMESH_OT_swap,
+           AUTOMESH_OT_export)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -2,7 +2,8 @@
 
 import bpy
 
-from .properties import GenerateSettings
+from . import volume
+from .properties import GenerateSettings, generate_fields
 
 
 def draw_statistics(box, result):
@@ -23,6 +24,21 @@ def draw_check(box, result):
         col.label(text=line.text)
 
 
+def draw_volume(box, obj):
+    """The view settings of a volume-mesh object (addon/volume.py regenerates its faces when they change)."""
+    view = obj.automesh_volume
+    box.label(text="Volume Mesh", icon="MESH_ICOSPHERE")
+    box.prop(view, "mode", expand=True)
+    if view.mode in {"CUT", "EXPLODE"}:
+        row = box.row(align=True)
+        row.prop(view, "axis", expand=True)
+        row.prop(view, "flip", toggle=True)
+        box.prop(view, "offset", slider=True)
+    if view.mode == "EXPLODE":
+        box.prop(view, "shrink", slider=True)
+    box.prop(view, "metric")
+
+
 class VIEW3D_PT_automesh(bpy.types.Panel):
     bl_label = "AutoMesh"
     bl_idname = "VIEW3D_PT_automesh"
@@ -35,7 +51,7 @@ class VIEW3D_PT_automesh(bpy.types.Panel):
         settings = context.scene.automesh
         box = layout.box()
         box.label(text="Generate", icon="MOD_TRIANGULATE")
-        for name in GenerateSettings.__annotations__:
+        for name in generate_fields(settings):
             box.prop(settings, name)
         op = box.operator("automesh.generate", icon="MESH_GRID")
         for name in GenerateSettings.__annotations__:
@@ -58,6 +74,9 @@ class VIEW3D_PT_automesh(bpy.types.Panel):
         obj = context.active_object
         if obj is None or obj.type != "MESH":
             return
+        if volume.is_volume(obj):
+            draw_volume(layout.box(), obj)
+        layout.operator("automesh.export", icon="EXPORT")
         result = obj.automesh
         if result.metric:
             draw_statistics(layout.box(), result)

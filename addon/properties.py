@@ -43,12 +43,19 @@ class QualitySettings:
 
 
 METHODS = [
-    ("DELAUNAY", "Delaunay", "Constrained Delaunay triangulation refined to the angle and size bounds (Ruppert, Chew, off-centres)"),
-    ("FRONTAL", "Frontal-Delaunay", "Points placed on the advancing front (Rebay): near-equilateral triangles"),
-    ("QUADTREE", "Quadtree", "A balanced quadtree cut by the boundary, cells split by templates (Yerry-Shephard)"),
-    ("ADVANCING_FRONT", "Advancing Front", "Triangles grown inwards from the boundary edges (Lohner, Lo, Peraire)"),
+    ("DELAUNAY", "Delaunay", "Triangles: constrained Delaunay triangulation refined to the angle and size bounds (Ruppert, Chew, off-centres)"),
+    ("FRONTAL", "Frontal-Delaunay", "Triangles: points placed on the advancing front (Rebay), near-equilateral triangles"),
+    ("QUADTREE", "Quadtree", "Triangles: a balanced quadtree cut by the boundary, cells split by templates (Yerry-Shephard)"),
+    ("ADVANCING_FRONT", "Advancing Front", "Triangles: grown inwards from the boundary edges (Lohner, Lo, Peraire)"),
+    ("OCTREE", "Octree", "Tetrahedra: isosurface stuffing on a body-centred cubic lattice (Labelle-Shewchuk), dihedral angles 10.7 to 164.8 degrees"),
 ]
-ELEMENT_TYPES = [("TRI", "Triangles", "Triangles")]
+ELEMENT_TYPES = [
+    ("TRI", "Triangles", "Triangles filling flat objects (meshes, curves, texts)"),
+    ("TET", "Tetrahedra", "Tetrahedra filling the solid a closed mesh bounds"),
+]
+# the methods each element type offers (the operators map them to meshcore.api's names)
+TRI_METHODS = ("DELAUNAY", "FRONTAL", "QUADTREE", "ADVANCING_FRONT")
+TET_METHODS = ("OCTREE",)  # "DELAUNAY" joins when the tetrahedral Delaunay mesher lands
 
 
 class GenerateSettings:
@@ -77,9 +84,37 @@ class GenerateSettings:
         default=False,
     )
     smooth: BoolProperty(name="Smooth", description="Smooth and swap edges after meshing (never inverts a triangle)", default=False)
+    radius_edge: FloatProperty(
+        name="Radius-Edge Ratio",
+        description="Largest circumradius over shortest edge of a tetrahedron (Delaunay refinement of tetrahedra)",
+        default=2.0,
+        min=1.2,
+        max=10.0,
+    )
+
+
+# the settings each element type uses (the panel draws these; method and element type always)
+TRI_SETTINGS = ("size", "min_angle", "max_area", "keep_boundary", "smooth")
+TET_SETTINGS = {"OCTREE": ("size",), "DELAUNAY": ("size", "radius_edge")}
+
+
+def generate_fields(settings) -> tuple:
+    """The generate settings that apply to the chosen element type and method, in drawing order."""
+    if settings.element_type == "TET":
+        return ("element_type", "method") + TET_SETTINGS.get(settings.method, ("size",))
+    return ("element_type", "method") + TRI_SETTINGS
+
+
+def _method_for_elements(self, context):
+    """Picking an element type in the panel picks a method that makes it."""
+    allowed = TET_METHODS if self.element_type == "TET" else TRI_METHODS
+    if self.method not in allowed:
+        self.method = allowed[0]
 
 
 class AutoMeshSettings(QualitySettings, GenerateSettings, bpy.types.PropertyGroup):
+    element_type: EnumProperty(name="Elements", description="Element type", items=ELEMENT_TYPES, default="TRI",
+                               update=_method_for_elements)
     color_domain: EnumProperty(
         name="Colours",
         description="Which quality colours the viewport shows",
@@ -117,7 +152,55 @@ class AutoMeshResult(bpy.types.PropertyGroup):
     report: CollectionProperty(type=AutoMeshLine)
 
 
-CLASSES = (AutoMeshSettings, AutoMeshBin, AutoMeshLine, AutoMeshResult)
+def tet_metric_items(self, context):
+    """The metrics defined for tetrahedra (from meshcore's table, on first draw)."""
+    if not _TET_ITEMS:
+        from ..meshcore import quality
+
+        names = [n for n, m in quality.METRICS.items() if "tetra" in m.types and m.location == "element"
+                 and n != "size_deviation"]
+        names.sort(key=lambda n: n != "min_dihedral")  # the first is the default: what stuffing bounds
+        for name in names:
+            _TET_ITEMS.append((name, name.replace("_", " ").capitalize(), quality.METRICS[name].description))
+    return _TET_ITEMS
+
+
+_TET_ITEMS = []
+
+
+def _refresh_view(self, context):
+    from . import volume
+
+    volume.refresh(self.id_data)
+
+
+class AutoMeshVolume(bpy.types.PropertyGroup):
+    """How the viewport shows a volume-mesh object (its tetrahedra are stored on its mesh: addon/volume.py)."""
+
+    mode: EnumProperty(
+        name="Show",
+        description="What the viewport shows of the tetrahedra",
+        items=[
+            ("BOUNDARY", "Boundary", "The boundary triangles"),
+            ("CUT", "Cut", "The tetrahedra on one side of a plane, closed by the faces the cut exposes"),
+            ("EXPLODE", "Exploded", "The tetrahedra on one side of the plane, each shrunk towards its centroid"),
+        ],
+        default="BOUNDARY",
+        update=_refresh_view,
+    )
+    axis: EnumProperty(name="Axis", description="The world axis the cut plane is normal to",
+                       items=[(a, a, f"Cut across the world {a} axis") for a in "XYZ"], default="X",
+                       update=_refresh_view)
+    offset: FloatProperty(name="Offset", description="Where the plane lies along the mesh's extent on the axis (0 to 1)",
+                          default=0.5, min=0.0, max=1.0, subtype="FACTOR", update=_refresh_view)
+    flip: BoolProperty(name="Flip", description="Keep the other side of the plane", default=False, update=_refresh_view)
+    shrink: FloatProperty(name="Shrink", description="Each tetrahedron's size in the exploded view (1: touching)",
+                          default=0.7, min=0.05, max=1.0, subtype="FACTOR", update=_refresh_view)
+    metric: EnumProperty(name="Colour By", description="Tetrahedron quality painted on the shown faces",
+                         items=tet_metric_items, update=_refresh_view)
+
+
+CLASSES = (AutoMeshSettings, AutoMeshBin, AutoMeshLine, AutoMeshResult, AutoMeshVolume)
 
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
@@ -127,9 +210,11 @@ def register():
     _register_classes()
     bpy.types.Scene.automesh = PointerProperty(type=AutoMeshSettings)
     bpy.types.Object.automesh = PointerProperty(type=AutoMeshResult)
+    bpy.types.Object.automesh_volume = PointerProperty(type=AutoMeshVolume)
 
 
 def unregister():
+    del bpy.types.Object.automesh_volume
     del bpy.types.Object.automesh
     del bpy.types.Scene.automesh
     _unregister_classes()
