@@ -3,8 +3,9 @@
     python scripts/build_extension.py [--platform linux-x64 ...] [--python 3.13 ...] [--offline]
 
 Steps: download the numba and llvmlite wheels (versions from
-requirements/blender-5.3.txt) for every platform and Python into the cache
-folder wheels/ (reused when present); stage the extension's own files into
+requirements/blender-5.3.txt) for every platform and Python, and the
+pure-Python wheels of meshio and the packages it imports (one for all), into
+the cache folder wheels/ (reused when present); stage the extension's own files into
 build/automesh/ with a manifest that lists those wheels; run Blender's
 extension tool (``blender_ext.py`` from the bpy wheel of the running Python)
 to build one zip per platform, and validate each zip.  numpy is not bundled:
@@ -40,7 +41,10 @@ PLATFORMS = {
 }
 # Python of each supported Blender: 3.11 for 4.5 LTS, 3.13 for 5.x.
 PYTHONS = ("3.11", "3.13")
-BUNDLED = ("numba", "llvmlite")
+BUNDLED = ("numba", "llvmlite")  # compiled: one wheel per platform and Python
+# pure Python (py3-none-any), one wheel for every platform and Python: meshio (meshcore.io's files) and the
+# packages it imports (rich, and rich's own requirements); Blender installs wheels without resolving them
+PURE = ("meshio", "rich", "markdown-it-py", "mdurl", "pygments")
 
 # What the installed extension consists of; everything else (tests, docs, venvs) stays out.
 STAGE_ENTRIES = ("__init__.py", "addon", "meshcore")
@@ -68,14 +72,17 @@ def pinned_versions(requirements: Path = REQUIREMENTS) -> dict[str, str]:
     """{name: version} for the bundled packages, from the ``name==version`` pins.
 
     llvmlite is pinned implicitly by numba; when the requirements do not pin it,
-    the llvmlite installed beside the pinned numba in this Python is used.
+    the llvmlite installed beside the pinned numba in this Python is used.  So
+    for meshio's requirements (rich, markdown-it-py, mdurl, pygments): pinned, or
+    those installed beside the pinned meshio.
     """
     pins = _pins(requirements)
-    if "numba" not in pins:
-        raise BuildError(f"{requirements.name} does not pin numba (numba==X.Y.Z)")
+    for name in ("numba", "meshio"):
+        if name not in pins:
+            raise BuildError(f"{requirements.name} does not pin {name} ({name}==X.Y.Z)")
     for other in sorted(requirements.parent.glob("blender-*.txt")):  # one zip serves every Blender
         theirs = _pins(other)
-        for name in BUNDLED:
+        for name in BUNDLED + PURE:
             if name in theirs and name in pins and theirs[name] != pins[name]:
                 raise BuildError(f"{other.name} pins {name}=={theirs[name]} but {requirements.name} pins {pins[name]}")
     if "llvmlite" not in pins:
@@ -90,7 +97,19 @@ def pinned_versions(requirements: Path = REQUIREMENTS) -> dict[str, str]:
                 f"{requirements.name} or run with the project's .venv"
             )
         pins["llvmlite"] = llvmlite
-    return {name: pins[name] for name in BUNDLED}
+    for name in PURE:  # meshio's own requirements, when not pinned: those installed beside the pinned meshio
+        if name in pins:
+            continue
+        try:
+            if importlib.metadata.version("meshio") != pins["meshio"]:
+                raise importlib.metadata.PackageNotFoundError(name)
+            pins[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            raise BuildError(
+                f"cannot tell which {name} goes with meshio=={pins['meshio']}: pin {name} in "
+                f"{requirements.name} or run with the project's .venv"
+            ) from None
+    return {name: pins[name] for name in BUNDLED + PURE}
 
 
 # -- wheels -----------------------------------------------------------------
@@ -107,6 +126,8 @@ def serves(wheel: str, platform: str) -> bool:
             return True
         if os_name == "macos" and tag.startswith("macosx_") and tag.endswith(("_" + arch, "_universal2")):
             return True
+        if tag == "any":  # pure Python
+            return True
     return False
 
 
@@ -115,6 +136,15 @@ def cached_wheel(cache: Path, name: str, version: str, python: str, platform: st
     cp = "cp" + python.replace(".", "")
     for path in sorted(cache.glob(f"{name}-{version}-{cp}-{cp}-*.whl")):
         if serves(path.name, platform):
+            return path
+    return None
+
+
+def cached_pure_wheel(cache: Path, name: str, version: str) -> Path | None:
+    """The cached pure-Python wheel of name==version, if any (wheel names normalise - and . to _)."""
+    stem = re.sub(r"[-_.]+", "_", name).lower()
+    for path in sorted(cache.glob("*.whl")):
+        if path.name.lower() == f"{stem}-{version}-py3-none-any.whl":
             return path
     return None
 
@@ -139,18 +169,29 @@ def ensure_wheels(platforms, pythons, *, cache: Path, offline=False, say=print) 
                 if wheel is None:
                     raise BuildError(f"pip gave no {name}=={pins[name]} wheel for {platform} / Python {python}")
                 wheels.append(wheel)
+    missing = [n for n in PURE if cached_pure_wheel(cache, n, pins[n]) is None]
+    if missing and offline:
+        raise BuildError(f"--offline, but {cache.name}/ lacks {', '.join(f'{n}=={pins[n]}' for n in missing)}")
+    if missing:
+        _download(missing, pins, None, None, cache, say)
+    for name in PURE:
+        wheel = cached_pure_wheel(cache, name, pins[name])
+        if wheel is None:
+            raise BuildError(f"pip gave no pure-Python {name}=={pins[name]} wheel")
+        wheels.append(wheel)
     return wheels
 
 
 def _download(names, pins, python, platform, cache, say):
     """pip download into a private folder, then move into the cache (safe when builds run at once)."""
     specs = [f"{n}=={pins[n]}" for n in names]
-    say(f"downloading {' '.join(specs)} for {platform} / Python {python}")
+    target = f"{platform} / Python {python}" if platform else "every platform (pure Python)"
+    say(f"downloading {' '.join(specs)} for {target}")
     with tempfile.TemporaryDirectory(dir=cache, prefix=".download-") as tmp:
+        where = ["--python-version", python, "--platform", PLATFORMS[platform]] if platform else []
         cmd = [
             sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check", "--no-cache-dir",
-            "--only-binary=:all:", "--no-deps", "--python-version", python, "--platform", PLATFORMS[platform],
-            "--dest", tmp, *specs,
+            "--only-binary=:all:", "--no-deps", *where, "--dest", tmp, *specs,
         ]  # fmt: skip
         try:
             run = subprocess.run(cmd, capture_output=True, text=True)
@@ -159,9 +200,7 @@ def _download(names, pins, python, platform, cache, say):
         if run.returncode != 0:
             lines = [ln.strip() for ln in (run.stderr + run.stdout).splitlines() if ln.strip()]
             errors = [ln.removeprefix("ERROR: ") for ln in lines if ln.startswith("ERROR")] or lines[-1:] or ["no output"]
-            raise BuildError(
-                f"downloading {' '.join(specs)} for {platform} / Python {python} failed (is PyPI reachable?): {errors[0]}"
-            )
+            raise BuildError(f"downloading {' '.join(specs)} for {target} failed (is PyPI reachable?): {errors[0]}")
         for path in Path(tmp).glob("*.whl"):
             os.replace(path, cache / path.name)
 

@@ -4,9 +4,10 @@ scripts/build_extension.py builds the zip for this machine's platform and this
 Python only (wheels from the wheels/ cache, downloaded once).  A fresh Blender
 process with its own temporary HOME installs it into a temporary extensions
 repository (extensions.package_install_files, as Install from Disk does),
-enables it, runs the operators on the default cube and disables it.  That
-process sees numba and llvmlite only in the extension's site-packages, as a
-real Blender does, so the operators prove the bundled wheels work.
+enables it, runs the operators on the default cube (export too) and disables it.  That
+process sees numba, llvmlite, meshio and meshio's imports only in the
+extension's site-packages, as a real Blender does, so the operators prove the
+bundled wheels work.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ PY = f"{sys.version_info.major}.{sys.version_info.minor}"
 REPO = "automesh_test"
 MODULE = f"bl_ext.{REPO}.automesh"
 BUNDLED = ("numba", "llvmlite")
+PURE = ("meshio", "rich", "markdown-it-py", "mdurl", "pygments")  # one py3-none-any wheel each
+PURE_MODULES = ("meshio", "rich", "markdown_it", "mdurl", "pygments")  # what they install
 
 
 def _builder():
@@ -107,7 +110,10 @@ def test_zip_holds_the_extension_and_only_its_wheels(builder, package):
         names = z.namelist()
         manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
     wheels = sorted(n for n in names if n.startswith("wheels/"))
-    assert [Path(w).name.split("-")[:3] for w in wheels] == sorted([name, pins[name], cp] for name in BUNDLED)
+    compiled = sorted(Path(w).name.split("-")[:3] for w in wheels if not w.endswith("-py3-none-any.whl"))
+    assert compiled == sorted([name, pins[name], cp] for name in BUNDLED)
+    pure = sorted(Path(w).name.lower().split("-")[:2] for w in wheels if w.endswith("-py3-none-any.whl"))
+    assert pure == sorted([name.replace("-", "_"), pins[name]] for name in PURE)
     assert all(builder.serves(w, _this_platform()) for w in wheels)
     assert sorted(manifest["wheels"]) == sorted(f"./{w}" for w in wheels)
     assert manifest["build"]["generated"]["platforms"] == [_this_platform()]
@@ -141,6 +147,9 @@ def test_bundled_wheels_are_installed_into_the_extension_site_packages(builder, 
     for name in BUNDLED:
         assert name in listing
         assert f"{name}-{pins[name]}.dist-info" in listing
+    for name, module in zip(PURE, PURE_MODULES):
+        assert module in listing
+        assert f"{name.replace('-', '_')}-{pins[name]}.dist-info" in {n.lower() for n in listing}
     assert installed["site_on_path"]
 
 
@@ -183,6 +192,13 @@ def test_check_runs_on_the_default_cube(installed):
     assert c["checked"] and c["valid"], c["report"]
 
 
+def test_export_writes_a_file_with_the_bundled_meshio(installed):
+    e = installed["export"]
+    assert "error" not in e, _failure(installed, e)
+    assert e["result"] == ["FINISHED"] and e["size"] > 0
+    assert Path(e["meshio_file"]).is_relative_to(installed["site_packages"])
+
+
 def test_disables_cleanly(installed):
     d = installed["after_disable"]
     assert "error" not in d, d.get("error")
@@ -190,20 +206,20 @@ def test_disables_cleanly(installed):
     assert d["operators"] == []
     assert not d["scene_property"] and not d["object_property"]
     # No enabled extension needs the wheels any more, so Blender removed them.
-    assert not set(BUNDLED) & set(d["site_listing"] or ())
+    assert not set(BUNDLED + PURE_MODULES) & set(d["site_listing"] or ())
 
 
 # -- the Blender process (this file run as a script) ------------------------
 
 
 class _BundledOnly:
-    """Import finder: numba and llvmlite come from the extension's site-packages or not at all."""
+    """Import finder: numba, llvmlite, meshio and its imports come from the extension's site-packages or not at all."""
 
     def __init__(self, site: str):
         self.site = site
 
     def find_spec(self, name, path=None, target=None):
-        if name not in BUNDLED:
+        if name not in BUNDLED + PURE_MODULES:
             return None
         from importlib.machinery import PathFinder
 
@@ -230,12 +246,13 @@ def _exercise(zip_path: str, repo_dir: str, facts: dict):
     site = extensions / ".local" / "lib" / f"python{PY}" / "site-packages"
     facts["extensions_dir"], facts["site_packages"] = str(extensions), str(site)
     sys.meta_path.insert(0, _BundledOnly(str(site)))
+    before = set(sys.modules)  # this script imports pytest, which imports pygments
 
     prefs = bpy.context.preferences
     prefs.extensions.repos.new(name="AutoMesh test", module=REPO, custom_directory=repo_dir, source="USER")
     facts["install"] = sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo=REPO, enable_on_install=True))
     facts["enabled"] = MODULE in prefs.addons
-    facts["imported_on_enable"] = sorted(m for m in BUNDLED if m in sys.modules)
+    facts["imported_on_enable"] = sorted(m for m in BUNDLED + PURE_MODULES if m in sys.modules and m not in before)
     facts["numba_cache_dir"] = os.environ.get("NUMBA_CACHE_DIR")
     facts["user_numba_cache"] = bpy.utils.extension_path_user(MODULE, path="numba_cache")
     facts["site_listing"] = sorted(os.listdir(site)) if site.is_dir() else []
@@ -268,6 +285,15 @@ def _exercise(zip_path: str, repo_dir: str, facts: dict):
 
     _attempt(facts, "quality", quality)
     _attempt(facts, "check", check)
+
+    def export():
+        path = Path(repo_dir).parent / "cube.vtu"
+        out = {"result": sorted(bpy.ops.automesh.export(filepath=str(path)))}
+        out["size"] = path.stat().st_size if path.is_file() else 0
+        out["meshio_file"] = getattr(sys.modules.get("meshio"), "__file__", None)
+        return out
+
+    _attempt(facts, "export", export)
 
     def bundled_numba():
         import numba
