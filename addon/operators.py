@@ -419,7 +419,7 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
 
     def work_volume(self, inputs, progress):
         """Tetrahedralise every solid in world space and tag its boundary (meshcore only: worker thread)."""
-        from ..meshcore import MeshError, api
+        from ..meshcore import Mesh, MeshError, api
         from ..meshcore.progress import Cancelled
         from ..meshcore.tet import surface as closed, tags
 
@@ -437,7 +437,7 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
                 if found.ok:
                     raise MeshError(f"'{name}': {e}") from None
                 tri_face = _triangle_faces(surface, order)
-                tri_mesh = type(surface)(surface.points, [("triangle", found.triangles)])
+                tri_mesh = Mesh(surface.points, [("triangle", found.triangles)])
                 faces = np.unique(tri_face[found.report.bad_elements(tri_mesh)])
                 verts = np.unique(np.concatenate([found.report.bad_nodes(), found.open_edges.ravel(),
                                                   found.bowtie_vertices]).astype(np.int64))
@@ -496,15 +496,10 @@ class AUTOMESH_OT_generate(BackgroundJob, GenerateSettings, bpy.types.Operator):
         tags, first = np.unique(label, return_index=True)
         tag_material = np.zeros(int(tags.max()) + 1 if len(tags) else 1, dtype=np.int32)
         tag_material[tags] = face_material[first]
-        names, seen = {}, {}
-        for t, f in zip(tags.tolist(), first.tolist()):
-            m = int(face_material[f])
-            base = material_names[m] if 0 <= m < len(material_names) and material_names[m] else "surface"
-            seen[base] = seen.get(base, 0) + 1
-        for t, f in zip(tags.tolist(), first.tolist()):
-            m = int(face_material[f])
-            base = material_names[m] if 0 <= m < len(material_names) and material_names[m] else "surface"
-            names[t] = base if seen[base] == 1 and base != "surface" else f"{base} {t}"
+        # group names: the material's when it names one model face, else "<material or surface> <tag>"
+        base = [material_names[m] if 0 <= m < len(material_names) and material_names[m] else "surface"
+                for m in face_material[first].tolist()]
+        names = {t: b if base.count(b) == 1 and b != "surface" else f"{b} {t}" for t, b in zip(tags.tolist(), base)}
         volume.store(me, mesh, names, tag_material)
         new = bpy.data.objects.new(name, me)
         for coll in source.users_collection:
