@@ -1,7 +1,8 @@
 """make demo: the AutoMesh operators on a scene of Blender primitives, headless.
 
-Builds the scene, runs every operator the extension has (today: quality
-analysis and validity check) on it, saves demo/out/demo.blend, renders one
+Builds the scene, runs every operator the extension has on it (quality
+analysis, validity check, every planar method, tetrahedra of the icosphere
+shown cut open), saves demo/out/demo.blend, renders one
 PNG per result with its quality colours (Cycles, a few samples, mesh edges
 drawn by a wireframe shader), and prints a summary table.
 """
@@ -172,6 +173,23 @@ def generate(sources, methods, mat):
     return made
 
 
+def tetrahedralise(src, mat):
+    """Fill a closed primitive with tetrahedra and show them cut open (the view coloured by min dihedral angle)."""
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o is src)
+    bpy.context.view_layer.objects.active = src
+    t = time.perf_counter()
+    bpy.ops.automesh.generate(element_type="TET", method="OCTREE", size=0.12)
+    seconds = time.perf_counter() - t
+    vol = bpy.context.active_object
+    vol.data.materials.clear()
+    vol.data.materials.append(mat)
+    view = vol.automesh_volume
+    view.axis, view.offset, view.flip = "Y", 0.5, True  # keep the far half: the camera looks at the cut
+    view.mode = "CUT"
+    return vol, seconds
+
+
 def ext_properties():
     return sys.modules[devext.module().__name__ + ".addon.properties"]
 
@@ -229,11 +247,15 @@ def main():
         images += list(render(objects, overlay_of, scene, metric))
 
     sources = build_planar_sources()
-    methods = [item[0] for item in ext_properties().METHODS]
+    methods = list(ext_properties().TRI_METHODS)
     made = generate(sources, methods, mat)
     for _, _, new, _ in made:
         overlay_of[new.name] = edge_overlay(new, 0.002 * max(new.dimensions))
     images += list(render([new for _, _, new, _ in made], overlay_of, scene, "mesh"))
+
+    cut, tet_seconds = tetrahedralise(next(o for o in objects if o.name == "Icosphere"), mat)
+    overlay_of[cut.name] = edge_overlay(cut, 0.002 * max(cut.dimensions))
+    images += list(render([cut], overlay_of, scene, "cut"))
     for obj in scene.objects:
         obj.hide_render = False
     bpy.ops.wm.save_as_mainfile(filepath=str(OUT / "demo.blend"))
@@ -253,6 +275,9 @@ def main():
         r = new.automesh
         angle = min_angle_of(new)
         print(f"{src:<14} {method.lower():<16} {r.count:>9} {angle:>9.2f} {r.mean:>8.4f} {r.worst:>8.4f} {seconds:>8.2f}")
+    r = cut.automesh
+    print(f"\ntetrahedra: {cut.name}: {r.count} tetrahedra, min dihedral {r.worst:.2f} degrees, mean {r.mean:.2f}, "
+          f"{tet_seconds:.2f} s; shown cut across Y")
     print(f"\nsaved {OUT / 'demo.blend'}")
     for p in images:
         print(f"rendered {p}")
