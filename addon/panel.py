@@ -28,6 +28,9 @@ def draw_volume(box, obj):
     """The view settings of a volume-mesh object (addon/volume.py regenerates its faces when they change)."""
     view = obj.automesh_volume
     box.label(text="Volume Mesh", icon="MESH_ICOSPHERE")
+    if obj.mode == "EDIT":
+        box.label(text="Leave edit mode to change the view", icon="INFO")
+        box.enabled = False
     box.prop(view, "mode", expand=True)
     if view.mode in {"CUT", "EXPLODE"}:
         row = box.row(align=True)

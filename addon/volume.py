@@ -124,7 +124,7 @@ def refresh(obj) -> None:
     from .operators import store_statistics
     from ..meshcore import quality
 
-    if not is_volume(obj):
+    if not is_volume(obj) or obj.mode == "EDIT":  # edit mode holds its own copy of the faces; the panel says so
         return
     s = obj.automesh_volume
     me = obj.data

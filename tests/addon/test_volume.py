@@ -97,6 +97,39 @@ def test_a_closed_cube_becomes_tetrahedra_in_its_transform_with_tagged_boundary(
     assert [m.name for m in me.materials] == ["Wall", "Lid"]
 
 
+def boundary_groups(automesh):
+    bpy.ops.automesh.generate(element_type="TET", method="OCTREE", size=0.5)
+    mesh = tets_of(automesh, bpy.context.active_object)
+    return mesh, sorted(mesh.field_data)
+
+
+def test_sharp_edges_and_face_sets_make_boundary_groups(scene, automesh):
+    cube = bpy.data.objects["Cube"]
+    select_only(cube)
+    me = cube.data
+    me.edges.foreach_set("use_edge_sharp", np.ones(len(me.edges), bool))
+    mesh, names = boundary_groups(automesh)
+    assert names == [f"Material {i}" for i in range(1, 7)]  # the default cube's one material, six groups
+    # every boundary triangle of a group lies on one side of the cube
+    B, tag = mesh.cells_of("triangle"), mesh.cells[1].entity
+    c = mesh.points[B].mean(axis=1)
+    side = np.column_stack([1 - c, 1 + c]).argmin(axis=1)
+    assert all(len(np.unique(side[tag == t])) == 1 for t in range(1, 7))
+    # face sets: top and bottom in one set, the sides in another: three groups (the ring of sides, top, bottom)
+    me.edges.foreach_set("use_edge_sharp", np.zeros(len(me.edges), bool))
+    sets = me.attributes.new(".sculpt_face_set", "INT", "FACE")
+    sets.data.foreach_set("value", np.array([2 if abs(p.normal.z) > 0.5 else 1 for p in me.polygons], np.int32))
+    select_only(cube)
+    mesh, names = boundary_groups(automesh)
+    assert names == ["Material 1", "Material 2", "Material 3"]
+    tag = mesh.cells[1].entity
+    c = mesh.points[mesh.cells_of("triangle")].mean(axis=1)
+    side = np.column_stack([1 - c, 1 + c]).argmin(axis=1)  # the nearest side: 2 is +z, 5 is -z
+    groups = [set(tag[side == k].tolist()) for k in range(6)]
+    assert all(len(g) == 1 for g in groups)
+    assert groups[0] == groups[1] == groups[3] == groups[4] and len({*groups[0], *groups[2], *groups[5]}) == 3
+
+
 def test_saving_and_reopening_the_blend_gives_back_the_same_tetrahedra(volume_cube, automesh, tmp_path):
     _, new = volume_cube
     before = tets_of(automesh, new, world=False)
