@@ -44,6 +44,8 @@ def _array(me, name, dtype, width=None):
 
 def store(me, mesh, names: dict, tag_material) -> None:
     """Keep a tetrahedral ``meshcore.Mesh`` (object space) on the mesh datablock; see the module docstring."""
+    for key in [k for k in _QUALITY if k[0] == me.as_pointer()]:
+        del _QUALITY[key]
     tets = mesh.cells[[b.type for b in mesh.cells].index("tetra")]
     tris = [b for b in mesh.cells if b.type == "triangle"]
     me[KEY + "version"] = VERSION
@@ -86,13 +88,25 @@ def world_points(obj) -> np.ndarray:
     return _array(obj.data, "points", np.float64, 3) @ m[:3, :3].T + m[:3, 3]
 
 
+# (mesh pointer, metric) -> (world matrix, values, goodness): moving a view slider must not re-measure every
+# tetrahedron (1.8 s for the min dihedral angle of 400k); ``store`` drops a mesh's entries
+_QUALITY = {}
+
+
 def tet_quality(obj, metric: str):
     """(values, goodness) of ``metric`` for every stored tetrahedron, measured in world space."""
     from ..meshcore import CellBlock, Mesh, quality
 
+    key = (obj.data.as_pointer(), metric)
+    matrix = tuple(np.array(obj.matrix_world, dtype=np.float64).ravel().tolist())
+    hit = _QUALITY.get(key)
+    if hit is not None and hit[0] == matrix and len(hit[1]) * 4 == len(obj.data[KEY + "tets"]):
+        return hit[1], hit[2]
     mesh = Mesh(world_points(obj), [CellBlock("tetra", _array(obj.data, "tets", np.int64, 4))])
     values = quality.measure(mesh, metric)
-    return values, quality.goodness(mesh, metric, values)
+    good = quality.goodness(mesh, metric, values)
+    _QUALITY[key] = (matrix, values, good)
+    return values, good
 
 
 def shown_faces(obj):
