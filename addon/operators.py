@@ -16,7 +16,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from . import colors, convert
 from .jobs import BackgroundJob, live
-from .properties import GenerateSettings, QualitySettings
+from .properties import GenerateSettings, QualitySettings, tet_metric_items
 
 QUALITY_COLOR = "AutoMesh Quality"
 QUALITY_COLOR_VERTEX = "AutoMesh Quality (vertex)"
@@ -66,6 +66,17 @@ def split_selection(op, context, types=frozenset({"MESH"}), kinds="meshes"):
     if skipped:
         op.report({"WARNING"}, f"Skipped {len(skipped)} object(s) that are not {kinds}: {', '.join(skipped[:5])}.")
     return chosen
+
+
+def skip_volumes(op, objects, what):
+    """Volume-mesh objects leave the selection: their faces are a view of the stored tetrahedra."""
+    from . import volume
+
+    kept = [o for o in objects if not volume.is_volume(o)]
+    if len(kept) < len(objects):
+        op.report({"WARNING"}, f"Skipped the volume mesh object(s) {', '.join(o.name for o in objects if o not in kept)}: "
+                  f"{what} would change only the faces on show, not the tetrahedra.")
+    return kept
 
 
 def read_object(obj, context):
@@ -141,10 +152,20 @@ class AUTOMESH_OT_quality(QualitySettings, bpy.types.Operator):
         if not objects:
             self.report({"ERROR"}, "Select at least one mesh object to analyse.")
             return {"CANCELLED"}
+        from . import volume
+
         domain = context.scene.automesh.color_domain
         lines = []
         with ObjectMode(context):
             for obj in Progress(context, objects):
+                if volume.is_volume(obj):  # its tetrahedra are measured, not the faces on show
+                    if self.metric not in {item[0] for item in tet_metric_items(None, context)}:
+                        self.report({"WARNING"}, f"'{obj.name}': {self.metric} does not apply to tetrahedra; skipped.")
+                        continue
+                    obj.automesh_volume.metric = self.metric
+                    r = obj.automesh
+                    lines.append(f"{obj.name}: {self.metric} mean {r.mean:.4g}, worst {r.worst:.4g} over {r.count} tetrahedra")
+                    continue
                 fa, mesh, order, same = read_object(obj, context)
                 if mesh.n_elements == 0:
                     self.report({"WARNING"}, f"'{obj.name}' has no faces to measure; skipped.")
@@ -537,7 +558,7 @@ class AUTOMESH_OT_smooth(bpy.types.Operator):
         from ..meshcore import MeshError
         from ..meshcore.optimize import smooth
 
-        objects = split_selection(self, context)
+        objects = skip_volumes(self, split_selection(self, context), "smoothing")
         if not objects:
             self.report({"ERROR"}, "Select at least one mesh object to smooth.")
             return {"CANCELLED"}
@@ -590,7 +611,7 @@ class AUTOMESH_OT_swap(bpy.types.Operator):
         from ..meshcore import CellBlock, MeshError
         from ..meshcore.optimize import swap
 
-        objects = split_selection(self, context)
+        objects = skip_volumes(self, split_selection(self, context), "swapping edges")
         if not objects:
             self.report({"ERROR"}, "Select at least one mesh object whose edges to swap.")
             return {"CANCELLED"}

@@ -229,6 +229,20 @@ def test_cut_and_exploded_views_follow_their_settings_and_the_tet_quality(volume
     assert len(new.data.polygons) == len(mesh.cells_of("triangle"))
 
 
+def test_quality_of_a_volume_object_measures_its_tetrahedra_and_smoothing_leaves_it(volume_cube, automesh):
+    _, new = volume_cube
+    select_only(new)
+    mesh = tets_of(automesh, new)
+    assert bpy.ops.automesh.quality(metric="radius_ratio") == {"FINISHED"}
+    q = automesh.meshcore.quality.measure(mesh, "radius_ratio")
+    assert new.automesh_volume.metric == "radius_ratio" and new.automesh.count == len(q)
+    assert new.automesh.worst == pytest.approx(q.min(), abs=1e-4)
+    faces = len(new.data.polygons)
+    with pytest.raises(RuntimeError, match="Select at least one mesh object to smooth"):
+        bpy.ops.automesh.smooth()
+    assert len(new.data.polygons) == faces
+
+
 @pytest.mark.parametrize("ext", [".msh", ".vtu", ".inp", ".mesh"])
 def test_export_reads_back_with_the_same_tetrahedra_and_groups(volume_cube, automesh, tmp_path, ext):
     _, new = volume_cube
