@@ -166,6 +166,27 @@ def test_an_open_surface_is_refused_with_its_defect_selected(scene, automesh):
     assert any("open boundary edges" in line.text for line in cube.automesh.report)
 
 
+def test_a_self_intersecting_surface_is_refused_with_the_crossing_faces_selected(scene):
+    import bmesh
+
+    cube = bpy.data.objects["Cube"]
+    bm = bmesh.new()
+    bm.from_mesh(cube.data)
+    copy = bmesh.ops.duplicate(bm, geom=list(bm.verts) + list(bm.edges) + list(bm.faces))
+    bmesh.ops.translate(bm, verts=[g for g in copy["geom"] if isinstance(g, bmesh.types.BMVert)], vec=(0.5, 0.3, 0.2))
+    bm.to_mesh(cube.data)
+    bm.free()
+    select_only(cube)
+    n = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match=r"not closed and clean: \d+ pairs of faces that cross each other"):
+        bpy.ops.automesh.generate(element_type="TET", method="OCTREE", size=0.5)
+    assert len(bpy.data.objects) == n and len(cube.data.polygons) == 12
+    bpy.ops.object.mode_set(mode="OBJECT")
+    chosen = {p.index for p in cube.data.polygons if p.select}
+    # the faces the other cube passes through: three of each (the corner of one inside the other)
+    assert len(chosen) == 6 and len({i // 6 for i in chosen}) == 2
+
+
 def test_a_triangle_method_cannot_make_tetrahedra_and_back(scene):
     select_only(bpy.data.objects["Cube"])
     with pytest.raises(RuntimeError, match="makes tetrahedra, not triangles"):
