@@ -16,7 +16,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from . import colors, convert
 from .jobs import BackgroundJob, live
-from .properties import GenerateSettings, QualitySettings, tet_metric_items
+from .properties import PLANAR_METHOD, VOLUME_METHOD, GenerateSettings, QualitySettings, tet_metric_items
 
 QUALITY_COLOR = "AutoMesh Quality"
 QUALITY_COLOR_VERTEX = "AutoMesh Quality (vertex)"
@@ -273,11 +273,6 @@ class AUTOMESH_OT_check(bpy.types.Operator):
 
 
 PLANAR_TYPES = {"MESH", "CURVE", "FONT"}
-# the panel's method -> meshcore.api's
-PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
-# tetrahedra: the panel's method -> meshcore.api.volume_mesh's.  The tetrahedral Delaunay mesher joins as
-# "DELAUNAY": "delaunay" (and in properties.TET_METHODS); volume_options already passes its radius_edge.
-VOLUME_METHOD = {"OCTREE": "octree"}
 
 
 def volume_options(op) -> dict:

@@ -53,9 +53,13 @@ ELEMENT_TYPES = [
     ("TRI", "Triangles", "Triangles filling flat objects (meshes, curves, texts)"),
     ("TET", "Tetrahedra", "Tetrahedra filling the solid a closed mesh bounds"),
 ]
-# the methods each element type offers (the operators map them to meshcore.api's names)
-TRI_METHODS = ("DELAUNAY", "FRONTAL", "QUADTREE", "ADVANCING_FRONT")
-TET_METHODS = ("OCTREE",)  # "DELAUNAY" joins when the tetrahedral Delaunay mesher lands
+# the methods each element type offers: the panel's name -> meshcore.api's
+PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
+# tetrahedra (api.volume_mesh).  The tetrahedral Delaunay mesher joins here as "DELAUNAY": "delaunay"; the
+# operator already passes its radius_edge (operators.volume_options) and the panel already draws it.
+VOLUME_METHOD = {"OCTREE": "octree"}
+TRI_METHODS = tuple(PLANAR_METHOD)
+TET_METHODS = tuple(VOLUME_METHOD)
 
 
 class GenerateSettings:
