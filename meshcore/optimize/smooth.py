@@ -470,11 +470,13 @@ def optimize(mesh: Mesh, sweeps: int = 3, metric: str = "radius_ratio", fixed=No
 
 
 def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shape_ratio",
-           worst: float = 0.01) -> Mesh:
+           worst: float = 0.01, fixed=None, slide: bool = True) -> Mesh:
     """Optimisation-based smoothing of the worst triangles only: the nodes of triangles whose smallest angle is
     below ``below`` degrees and among the ``worst`` fraction of smallest angles move (``optimize``, max-min of
     ``metric`` over their stars); every other node stays.  (Max-min evens a star out, which lowers its mean
     quality a little: on a graded mesh, where many triangles are under any fixed angle, only the tail moves.)
+    ``fixed`` (mask or indices) and ``slide`` as in ``optimize``: a mesher keeps its input points fixed, and
+    with a boundary given as is (keep_boundary) nothing slides along it.
 
     Only the stars of those nodes are handed to the kernel, so the cost follows the number of bad triangles,
     not the mesh (about 30 ms for 90k triangles).  Nodes on model edges slide along straight parts of them as
@@ -488,6 +490,8 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
     T = mesh.cells_of("triangle")
     if not len(T):
         return mesh
+    from . import _node_mask
+
     free = np.zeros(mesh.n_points, dtype=bool)
     # the smallest angle is opposite the shortest edge: cos = (b^2 + c^2 - a^2) / (2 b c), a the shortest
     X = mesh.points[T]
@@ -500,6 +504,7 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
     k = max(1, int(math.ceil(float(worst) * len(T))))
     cut = max(math.cos(math.radians(float(below))), float(np.partition(cos, len(T) - k)[len(T) - k]))
     free[T[cos >= cut].ravel()] = True
+    free &= ~_node_mask(fixed, mesh.n_points)
     if not free.any():
         return mesh
     star = free[T].any(axis=1)
@@ -514,7 +519,7 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
             keep = inside[b.data].all(axis=1)
             blocks.append(CellBlock("line", renum[b.data[keep]], None if b.entity is None else b.entity[keep]))
     sub = Mesh(mesh.points[nodes], blocks, point_entity=mesh.point_entity[nodes])
-    moved = optimize(sub, sweeps=sweeps, metric=metric, fixed=~free[nodes])
+    moved = optimize(sub, sweeps=sweeps, metric=metric, fixed=~free[nodes], slide=slide)
     P = mesh.points.copy()
     P[nodes] = moved.points
     return with_points(mesh, P)

@@ -462,7 +462,8 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
     mesh, crep = cdt_full(final, seed)
     if polish_below:
         progress.update("polish", 0.9)
-        mesh, crep = _polish(mesh, crep, final, float(polish_below), seed)
+        inputs = crep.point_index[:len(domain.points)]
+        mesh, crep = _polish(mesh, crep, final, float(polish_below), seed, inputs[inputs >= 0], not keep_boundary)
     ang = _angles(mesh)
     smallest = float(ang.min()) if len(ang) else 0.0
     violations = 0 if min_angle is None else int(np.count_nonzero(ang < float(min_angle)))
@@ -473,7 +474,7 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
     return mesh, report
 
 
-def _polish(mesh, crep, final, below, seed):
+def _polish(mesh, crep, final, below, seed, fixed, slide):
     """``optimize.polish`` of the triangles under ``below`` degrees, keeping the mesh constrained Delaunay.
 
     Moving a node can make an edge of its star non-Delaunay; the stars and one ring of triangles around
@@ -484,7 +485,7 @@ def _polish(mesh, crep, final, below, seed):
     from ..optimize import polish
     from ..optimize.swap import flip_sequence
 
-    polished = polish(mesh, below)
+    polished = polish(mesh, below, fixed=fixed, slide=slide)
     moved = np.any(polished.points != mesh.points, axis=1)
     if not moved.any():
         return mesh, crep
