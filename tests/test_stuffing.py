@@ -126,8 +126,15 @@ def check_mesh(mesh, surface):
     # classification
     on = np.zeros(len(P), bool)
     on[tris.ravel()] = True
-    assert (mesh.point_entity[on] == (2, 1)).all() and (mesh.point_entity[~on] == (3, 1)).all()
-    assert (mesh.cells[0].entity == 1).all() and (mesh.cells[1].entity == 1).all()
+    # (a region per nested solid, a boundary group per shell: see the nested-solids test)
+    pe = mesh.point_entity
+    assert (pe[on, 0] == 2).all() and (pe[~on, 0] == 3).all()
+    region, tag = mesh.cells[0].entity, mesh.cells[1].entity
+    assert region.min() >= 1 and tag.min() >= 1
+    node_tags = {(int(v), int(t)) for tri, t in zip(tris.tolist(), tag.tolist()) for v in tri}
+    assert all((int(v), int(pe[v, 1])) in node_tags for v in np.flatnonzero(on))
+    node_regions = {(int(v), int(r)) for tet, r in zip(tets.tolist(), region.tolist()) for v in tet}
+    assert all((int(v), int(pe[v, 1])) in node_regions for v in np.flatnonzero(~on))
     # the paper's angle bounds
     dmin = quality.measure(mesh, "min_dihedral")
     dmax = quality.measure(mesh, "max_dihedral")
@@ -274,3 +281,27 @@ def test_the_bcc_lattice_tetrahedra():
     # the centre cube is surrounded: its 6 pyramids' 24 tetrahedron halves fill it (volume 1)
     centre = np.all(X[T[:, 0]] == (3, 3, 3), axis=1) | np.all(X[T[:, 1]] == (3, 3, 3), axis=1)
     assert np.abs(volumes(L, T[centre])).sum() / 2 == pytest.approx(1.0)
+
+
+def test_nested_solids_are_regions_and_each_shell_a_boundary_group():
+    """A ball with a cavity holding a smaller ball: the shell and the inner ball are two material regions
+    (region of shell 0 = 1, of shell 2 = 3: shell i of even depth bounds region i + 1), and the boundary
+    triangles are grouped by the shell they lie on."""
+    shells = [icosphere(2, 1.0), icosphere(2, 0.6), icosphere(2, 0.3)]
+    offs = np.cumsum([0] + [len(s.points) for s in shells])
+    T = np.concatenate([s.cells[0].data + o for s, o in zip(shells, offs)])
+    s = Mesh(np.vstack([sh.points for sh in shells]), [CellBlock("triangle", T)])
+    mesh, _ = stuffing(s, 0.06)
+    check_mesh(mesh, s)
+    tet = mesh.cells_of("tetra")
+    r = np.linalg.norm(mesh.points[tet].mean(axis=1), axis=1)
+    region = next(b.entity for b in mesh.cells if b.type == "tetra")
+    assert set(np.unique(region)) == {1, 3}
+    assert np.all(region[r > 0.6] == 1) and np.all(region[r < 0.3] == 3)
+    assert np.array_equal(mesh.cell_data["region"][0], region.astype(float))
+    tri = mesh.cells_of("triangle")
+    tag = next(b.entity for b in mesh.cells if b.type == "triangle")
+    rb = np.linalg.norm(mesh.points[tri].mean(axis=1), axis=1)
+    for k, radius in enumerate((1.0, 0.6, 0.3)):
+        near = np.abs(rb - radius) < 0.05
+        assert near.any() and np.all(tag[near] == k + 1)

@@ -736,6 +736,9 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
     mesh = Mesh(points, [CellBlock("tetra", out, np.ones(len(out), np.int32)),
                          CellBlock("triangle", boundary, np.ones(len(boundary), np.int32))],
                 point_entity=point_entity)
+    from .tags import material_regions
+
+    mesh = material_regions(mesh, surf, P)  # a region per nested solid, a boundary group per shell
     dmin, dmax = _dihedral_range(points, out)
     report = StuffingReport(
         size=h, lattice_vertices=nv, lattice_tetrahedra=len(tets), cut_points=int(len(kept_keys)),

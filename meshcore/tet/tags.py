@@ -124,3 +124,60 @@ def tag_boundary(mesh, tag):
             pe[on] = np.column_stack([np.full(int(on.sum()), 2), least[on]])
         blocks.append(b)
     return Mesh(mesh.points, blocks, dict(mesh.point_data), dict(mesh.cell_data), pe, dict(mesh.field_data))
+
+
+def material_regions(mesh, surface, surface_points) -> "Mesh":
+    """The volume mesh with each tetrahedron in its material region and each boundary triangle on its shell.
+
+    ``surface`` is the input's ``tet.surface.ClosedSurface``, ``surface_points`` the input's points.  The tetrahedra split into parts connected
+    through shared faces; a part lies inside the shells whose winding number about one of its centroids is
+    +-1, and takes the region of the innermost of them (``surface.region_of_shell``: shell i of even depth
+    bounds region i + 1 on its inner side, so a solid inside a cavity is a region of its own).  The tetra
+    block's entity and the cell data "region" become that id.  Boundary triangles keep their tags unless
+    all share one (a mesher's default): then each takes the shell nearest its centroid, 1-based, so cavity
+    walls and separate solids are groups of their own.
+    """
+    from ..mesh import CellBlock, Mesh
+    from .surface import winding_number
+
+    tets = mesh.cells_of("tetra")
+    if not len(tets) or not len(surface.shells):
+        return mesh
+    m = len(tets)
+    faces = np.sort(tets[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3), axis=1)
+    _, key = np.unique(faces, axis=0, return_inverse=True)
+    key = key.ravel()
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    pair = np.flatnonzero(ks[1:] == ks[:-1])
+    root = _components(order[pair] // 4, order[pair + 1] // 4, m)
+    parts, first = np.unique(root, return_index=True)
+    probe = mesh.points[tets[first]].mean(axis=1)
+    P = np.asarray(surface_points, dtype=np.float64)
+    inside = np.stack([np.abs(winding_number(P, surface.triangles[s], probe)) > 0.5 for s in surface.shells], axis=1)
+    depth = np.where(inside, surface.depth[None, :], -1)
+    innermost = np.argmax(depth, axis=1)
+    region_of_part = np.where(inside.any(axis=1), surface.region_of_shell[innermost], -1)
+    region = region_of_part[np.searchsorted(parts, root)].astype(np.int32)
+    shell_of_triangle = np.zeros(len(surface.triangles), dtype=np.int64)
+    for i, s in enumerate(surface.shells):
+        shell_of_triangle[s] = i + 1
+    blocks, cell_data = [], {}
+    for b in mesh.cells:
+        if b.type == "tetra":
+            b = CellBlock("tetra", b.data, region)
+        blocks.append(b)
+    data = [np.asarray(region if b.type == "tetra" else np.full(len(b), np.nan), dtype=np.float64) for b in blocks]
+    cell_data = {k: v for k, v in mesh.cell_data.items() if k != "region"}
+    cell_data["region"] = data
+    pe = np.array(mesh.point_entity, copy=True)
+    volume_node = pe[:, 0] == 3
+    node_region = np.zeros(mesh.n_points, dtype=np.int32)
+    node_region[tets.ravel()] = np.repeat(region, 4)  # any tetrahedron's: a node inside is in one region
+    pe[volume_node, 1] = node_region[volume_node]
+    out = Mesh(mesh.points, blocks, dict(mesh.point_data), cell_data, pe, dict(mesh.field_data))
+    tri = next((b for b in mesh.cells if b.type == "triangle"), None)
+    if tri is not None and len(tri) and (tri.entity is None or len(np.unique(tri.entity)) == 1):
+        out = tag_boundary(out, transfer(mesh.points, tri.data, P, surface.triangles, shell_of_triangle))
+    return out
+
