@@ -126,7 +126,7 @@ def tag_boundary(mesh, tag):
     return Mesh(mesh.points, blocks, dict(mesh.point_data), dict(mesh.cell_data), pe, dict(mesh.field_data))
 
 
-def material_regions(mesh, surface, surface_points) -> "Mesh":
+def material_regions(mesh, surface, surface_points):
     """The volume mesh with each tetrahedron in its material region and each boundary triangle on its shell.
 
     ``surface`` is the input's ``tet.surface.ClosedSurface``, ``surface_points`` the input's points.  The tetrahedra split into parts connected
