@@ -393,6 +393,9 @@ DEFECTS = (
      "elements are inverted (negative area, volume or corner Jacobian)"),
     ("degenerate_elements", "element", "element is degenerate (zero area or volume)", "elements are degenerate (zero area or volume)"),
     ("intersecting_elements", "pair", "pair of elements overlaps or crosses", "pairs of elements overlap or cross"),
+    ("nonmanifold_edges", "pair", "boundary edge of a volume mesh is shared by more than two boundary facets "
+     "(elements touching only along it)", "boundary edges of a volume mesh are shared by more than two boundary "
+     "facets (elements touching only along them)"),
 )
 _LABEL = {"facet": ("nodes ", "nodes "), "node": ("node ", "nodes "), "element": ("element ", "elements "), "pair": ("", "")}
 
@@ -432,6 +435,7 @@ class ValidityReport:
     inverted_elements: np.ndarray
     degenerate_elements: np.ndarray
     intersecting_elements: np.ndarray
+    nonmanifold_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     boundary_loops: list = field(default_factory=list)
     loop_kinds: list = field(default_factory=list)
     classification: dict = field(default_factory=dict)
@@ -690,6 +694,29 @@ class _Analysis:
         kept = np.flatnonzero(self.keep)
         owners = np.where(f.owners >= 0, kept[np.maximum(f.owners, 0)], -1)
         return dataclasses.replace(f, owners=owners, elem=kept[f.elem])
+
+    @cached_property
+    def nonmanifold_edges(self) -> np.ndarray:
+        """(k, 2) node pairs (i < j): edges of a volume mesh's boundary used by more than two boundary facets.
+
+        The boundary of a set of solids is closed, so each of its edges has an even number of boundary
+        facets; more than two means elements meet only along that edge (a bow-tie), and the boundary is no
+        surface a solver or a surface tool can take."""
+        f = self.facets
+        if self.d != 3 or not len(f.count):
+            return np.zeros((0, 2), np.int64)
+        once = f.count == 1
+        B, size = f.nodes[once], f.size[once]
+        k = np.arange(B.shape[1])
+        live = k[None, :] < size[:, None]
+        nxt = np.where(k[None, :] + 1 < size[:, None], k[None, :] + 1, 0)
+        a = B[live]
+        b = np.take_along_axis(B, nxt, axis=1)[live]
+        e = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
+        if not len(e):
+            return np.zeros((0, 2), np.int64)
+        edges, counts = np.unique(e, axis=0, return_counts=True)
+        return edges[counts > 2].astype(np.int64)
 
     @cached_property
     def orientation_sum(self) -> np.ndarray:
@@ -1109,6 +1136,7 @@ def check(mesh: Mesh, tol: float = TOL) -> ValidityReport:
         inverted_elements=np.flatnonzero(inverted).astype(np.int64),
         degenerate_elements=np.flatnonzero(degenerate).astype(np.int64),
         intersecting_elements=a.intersecting_elements,
+        nonmanifold_edges=a.nonmanifold_edges,
         boundary_loops=cycles,
         loop_kinds=kinds,
         classification=a.classify(),

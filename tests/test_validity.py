@@ -491,8 +491,12 @@ def test_tet_cracked_off_its_neighbours():
     f[k][0] = new
     faces = [frozenset(map(int, e[k][list(t)])) for t in topology.LOCAL_FACETS["tetra"] if 0 in t]
     seam = faces + [(fc - {node}) | {new} for fc in faces]
+    # where the seam meets the outer boundary (edges node-x on it) four boundary facets share an edge
+    bf = topology.facets(m)
+    outer = {frozenset(map(int, (a, b))) for t in bf.nodes[bf.count == 1] for a, b in zip(t, np.roll(t, -1))}
+    meets = [tuple(sorted((node, int(x)))) for x in e[k][1:] if frozenset((node, int(x))) in outer]
     assert_report(check(with_elements(m, f, np.vstack([m.points, m.points[node]]))),
-                  duplicate_nodes=[(node, new)], hole_facets=seam)
+                  duplicate_nodes=[(node, new)], hole_facets=seam, nonmanifold_edges=meets)
 
 
 def test_two_regions_and_their_interface():
@@ -593,3 +597,17 @@ def test_bad_elements_and_nodes_name_both_sides_of_a_bad_facet():
     assert set(report.bad_elements(m).tolist()) == expected | set(report.inverted_elements.tolist())
     assert set(m.cells[0].data[4].tolist()) <= set(report.bad_nodes().tolist())
     assert len(check(tri_grid(3, 3)).bad_elements(tri_grid(3, 3))) == 0
+
+
+def test_two_tets_touching_along_an_edge_make_a_nonmanifold_boundary_edge():
+    """Two positive tetrahedra sharing only the edge 0-1: every facet is used once, nothing overlaps, but the
+    boundary is not a surface there; a third tet glued on a face of the first changes nothing about it."""
+    P = np.array([(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, 0.5, 1), (0.5, -1, 0), (0.5, -0.5, -1)], float)
+    T = np.array([(0, 1, 2, 3), (0, 1, 4, 5)])
+    vol = [np.dot(np.cross(P[b] - P[a], P[c] - P[a]), P[d] - P[a]) for a, b, c, d in T]
+    assert min(vol) > 0
+    r = check(Mesh(P, [CellBlock("tetra", T)]))
+    assert r.nonmanifold_edges.tolist() == [[0, 1]]
+    assert not r.valid and any("boundary edge" in line for line in r.summary())
+    one = check(Mesh(P[:4], [CellBlock("tetra", T[:1])]))
+    assert one.valid and len(one.nonmanifold_edges) == 0
