@@ -123,6 +123,8 @@ GAP_LEVELS = 8  # default max_level: the level of the smallest target plus this 
 SMOOTH_SWEEPS = 5  # constrained Laplacian sweeps over the gap and fan templates (see _smooth)
 OPTIMIZE_SWEEPS = 3  # then max-min (Freitag and Ollivier-Gooch) sweeps over the gap's free nodes
 PAD = 1.0 / 64.0  # root square padding, so no boundary lies on the root's edges
+CURVE_ANGLE = 40.0  # a cell where the boundary turns through more than this (degrees; corners excluded) ...
+CURVE_MIN = 0.5  # ... is split while its side exceeds this many times the least target of its pieces
 
 # children of a cell: k = dx + 2 dy; directions of the sides: bottom, right, top, left
 _DX = np.array([0, 1, 0, -1], dtype=np.int64)
@@ -715,6 +717,16 @@ class QuadtreeReport:
     gap_triangles: int
     gap_steiner: int = 0
     gap_refined: int = 0
+    curvature_splits: int = 0
+    cut_cells: int = 0
+    snapped: int = 0
+    dropped_nodes: int = 0
+    crossings: int = 0
+    merged_points: int = 0
+    new_boundary_points: int = 0
+    merged_cells: int = 0
+    fallback_cells: int = 0
+    whole_fallback: bool = False
     smallest_angle: float = 0.0
     template_min_angle: float = 0.0
     mean_radius_ratio: float = 0.0
@@ -847,7 +859,7 @@ def _planar_graph(dom: PlanarDomain):
     return clean, triangulate_domain(clean)
 
 
-def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
+def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound, turn=None):
     """Phases 2-4: the refined, 2:1 balanced, classified tree; (tree, boundary, inside, gap and balance splits).
 
     The boundary refinement runs first (cells met by pieces, and ``min_level``); then the leaves are
@@ -863,6 +875,12 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
                  np.zeros(1, np.int64), np.full(1, -1, np.int64), np.zeros(1))
     tree.hc = tree.sample(np.zeros(1, np.int64), field_)
     gap_splits = 0
+    curvature_splits = 0
+    # the vertices where the boundary bends smoothly; a sharper corner is a feature of its own, resolved
+    # by the targets of its pieces
+    bend = (np.zeros(0, dtype=np.int64) if turn is None
+            else np.flatnonzero((turn > 0) & (turn < np.radians(CURVE_ANGLE))))
+    vv = np.column_stack([bend, bend])
     while True:  # boundary refinement
         leaf = tree.child < 0
         side = tree.side()
@@ -874,8 +892,16 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
         o = np.argsort(pc, kind="stable")
         gap = _gaps(pc[o], ps[o], seg, len(tree.lev)) & ~split
         split |= gap
+        if len(bend):  # curvature: the boundary turns more than CURVE_ANGLE within the cell (corners excluded)
+            vc, vs = tree.touch(P, vv, TOUCH)
+            total = np.bincount(vc, weights=turn[bend[vs]], minlength=len(tree.lev))
+            curved = leaf & ~split & (total > np.radians(CURVE_ANGLE)) & (side > CURVE_MIN * tmin)
+            split |= curved
+        else:
+            curved = np.zeros(len(tree.lev), dtype=bool)
         split &= tree.lev < max_level
         gap_splits += int(np.count_nonzero(gap & split))
+        curvature_splits += int(np.count_nonzero(curved & split))
         cells = np.flatnonzero(split)
         if not len(cells):
             break
@@ -900,7 +926,7 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
         balance_splits += len(cells)
         tree.split(cells, field_)
     boundary, inside, _ = _classify(tree, P, seg, cdt)
-    return tree, boundary, inside, gap_splits, balance_splits
+    return tree, boundary, inside, gap_splits, balance_splits, curvature_splits
 
 
 def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, min_level: int = 0,
@@ -941,8 +967,8 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
             b = np.where(r > 0, np.minimum(b, r), b)
         return b
 
-    tree, boundary, inside, gap_splits, balance_splits = _build_tree(P, seg, target, field_, int(min_level),
-                                                                     max_level, cdt, area_bound)
+    tree, boundary, inside, gap_splits, balance_splits, curvature_splits = _build_tree(
+        P, seg, target, field_, int(min_level), max_level, cdt, area_bound, _turning(P, dom.segments))
     times["tree"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -964,22 +990,37 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     times["templates"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    steiner = _gap_points(tree, P, seg, leaf, template, inside | boundary, ukeys, lc, cdt)
-    times["gap points"] = time.perf_counter() - t0
+    from . import quadtree_boundary as qb
+
+    cut, whole_fallback = None, False
+    cut_leaves = np.flatnonzero(leaf & ~template & (inside | boundary))
+    try:
+        cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH)
+    except qb.ClipFailed:
+        whole_fallback = True
+    times["boundary cells"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    nt_nodes = len(ukeys)
-    okeys = _outer_edges(tree.lev, tree.ix, tree.iy, tree.child, tk, tv, cells, template, lc)
-    oe = np.searchsorted(ukeys, okeys)  # template node indices (every key is a template node)
-    bn, local = np.unique(oe, return_inverse=True)
-    local = local.reshape(-1, 2)
-    gap_dom = PlanarDomain(np.vstack([P, txy[bn], steiner]), np.vstack([dom.segments, n0 + local]),
-                           np.concatenate([dom.segment_markers, np.zeros(len(local), np.int32)]),
-                           dom.holes, None)
-    g = triangulate_domain(gap_dom)
+    if cut is not None:
+        bdom, gap_dom, g, tidx = cut.boundary, cut.pslg, cut.cdt, cut.tidx
+        steiner = np.zeros((0, 2))
+    else:  # the old gap: the CDT of the templates' outline and the boundary, with the clear corners as points
+        steiner = _gap_points(tree, P, seg, leaf, template, inside | boundary, ukeys, lc, cdt)
+        okeys = _outer_edges(tree.lev, tree.ix, tree.iy, tree.child, tk, tv, cells, template, lc)
+        oe = np.searchsorted(ukeys, okeys)  # template node indices (every key is a template node)
+        bn, local = np.unique(oe, return_inverse=True)
+        local = local.reshape(-1, 2)
+        bdom = dom
+        gap_dom = PlanarDomain(np.vstack([P, txy[bn], steiner]), np.vstack([dom.segments, n0 + local]),
+                               np.concatenate([dom.segment_markers, np.zeros(len(local), np.int32)]),
+                               dom.holes, None)
+        g = triangulate_domain(gap_dom)
+        tidx = np.concatenate([bn, np.full(len(steiner), -1, dtype=np.int64)])
     if g.npts != len(gap_dom.points) or (g.dup >= 0).any():
         raise MeshError("Internal error: the template cells met the boundary in the gap triangulation; "
                         "please report the domain that caused it.")
+    nb = len(bdom.points)
+    nt_nodes = len(ukeys)
     ng = len(gap_dom.points)
     T = g.tri[:3 * g.nt].reshape(-1, 3)
     status = np.zeros(len(g.tri) // 3, dtype=np.int8)
@@ -988,7 +1029,7 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     in_template = np.zeros(len(alive), dtype=bool)
     if len(cells):
         in_template = template[_leaf_at(tree.X0, tree.Y0, tree.S, tree.child, cen)]
-    status[alive[~in_template]] = 1  # the gap's triangles; those in template cells give way to the templates
+    status[alive[~in_template]] = 1  # the cut cells' triangles; those in template cells give way to the templates
     xy, tri, nt, added = g.xy[:g.npts], g.tri, g.nt, 0
     if GAP_ANGLE > 0:
         xy, tri, _, _, _, npts, nt, status, added = _refine_gap(
@@ -1001,11 +1042,13 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     back = np.concatenate([g.order[:ng], np.arange(ng, len(xy))])
     G = back[G]
     new = xy[ng:]
-    remap = np.concatenate([np.arange(n0), n0 + bn, n0 + nt_nodes + np.arange(len(steiner)),
-                            n0 + nt_nodes + len(steiner) + np.arange(len(new))])
+    other = tidx < 0
+    extra = np.where(other, nb + nt_nodes + np.cumsum(other) - 1, nb + tidx)
+    n_other = int(np.count_nonzero(other))
+    remap = np.concatenate([np.arange(nb), extra, nb + nt_nodes + n_other + np.arange(len(new))])
     G = remap[G]
-    points = np.vstack([P, txy, steiner, new])
-    triangles = np.vstack([G, n0 + tt]).astype(np.int64)
+    points = np.vstack([bdom.points, txy, gap_dom.points[nb:][other], new])
+    triangles = np.vstack([G, nb + tt]).astype(np.int64)
     is_template = np.concatenate([np.zeros(len(G), bool), np.ones(len(tt), bool)])
     is_fan = np.concatenate([np.zeros(len(G), bool), fan])
     times["gap"] = time.perf_counter() - t0
@@ -1017,10 +1060,17 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
         exterior=int(np.count_nonzero(leaf & ~boundary & ~inside)), template_cells=len(cells),
         balance_splits=int(balance_splits), gap_splits=int(gap_splits), boundary_points=int(n0),
         template_triangles=len(tt), gap_triangles=len(G), gap_steiner=len(steiner), gap_refined=int(added),
-        times=times)
+        times=times, curvature_splits=int(curvature_splits), whole_fallback=whole_fallback)
+    if cut is not None:
+        report.cut_cells, report.snapped, report.crossings = cut.cells, cut.snapped, cut.crossings
+        report.merged_points, report.new_boundary_points = cut.merged_points, cut.new_points
+        report.dropped_nodes, report.merged_cells, report.fallback_cells = (cut.dropped_nodes, cut.merged_cells,
+                                                                            cut.fallback_cells)
+    else:
+        report.fallback_cells = len(cut_leaves)
     if len(tt):
-        report.template_min_angle = float(_angles(points, n0 + tt).min())
-    return _Result(dom, points, triangles, is_template, tree, report, cells, is_fan)
+        report.template_min_angle = float(_angles(points, nb + tt).min())
+    return _Result(bdom, points, triangles, is_template, tree, report, cells, is_fan)
 
 
 def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) -> np.ndarray:
@@ -1053,6 +1103,27 @@ def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) 
     if len(Q):
         Q = Q[_locate_all(cdt.xy[:cdt.npts], cdt.tri, cdt.half, cdt.alive, cdt.region, Q)[0]]
     return Q
+
+
+def _turning(P, segments) -> np.ndarray:
+    """The boundary's turning angle at each point (radians, 0 to pi): pi minus the angle between its two
+    segments where exactly two meet, 0 elsewhere (junctions and ends are features of their own)."""
+    n = len(P)
+    segs = segments[segments[:, 0] != segments[:, 1]]
+    deg = np.bincount(segs.ravel(), minlength=n)
+    out = np.zeros(n)
+    ends = np.concatenate([segs, segs[:, ::-1]])  # (vertex, other end) for both directions
+    two = deg[ends[:, 0]] == 2
+    ends = ends[two]
+    if not len(ends):
+        return out
+    o = np.argsort(ends[:, 0], kind="stable")
+    ends = ends[o]
+    v, w1, w2 = ends[0::2, 0], ends[0::2, 1], ends[1::2, 1]
+    d1, d2 = P[w1] - P[v], P[w2] - P[v]
+    cos = (d1 * d2).sum(axis=1) / np.maximum(np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1), 1e-300)
+    out[v] = np.pi - np.arccos(np.clip(cos, -1.0, 1.0))
+    return out
 
 
 def _angles(P, T) -> np.ndarray:

@@ -1,0 +1,731 @@
+"""The quadtree's boundary cells: cut by the boundary, filtered, meshed (Yerry and Shephard 1983, 1984).
+
+    cut_cells(tree, dom, seg, cells, ukeys, lc, cdt, keep_boundary) -> CutCells
+
+The cells that are not templates (the boundary cells, and the inside cells
+``quadtree.NEAR`` keeps back) are meshed here, in named steps:
+
+1. sides: every side of these cells, halved where the neighbour across is
+   finer (the hanging midside nodes), once, with the cells that own it.  Its
+   nodes are lattice points; template nodes among them never move.
+2. filter (snap): a node q closer than ``SNAP`` s(q) to the boundary, s(q)
+   its shortest side, moves onto its nearest boundary point: the boundary node
+   there when one lies within ``MERGE`` s(q) of that point (with
+   ``keep_boundary``, only a boundary node within ``SNAP`` s(q) of q, since
+   no boundary point may be added), else a new boundary point splitting the
+   piece.  Nearest first; a target taken by another node is refused, and the
+   node is then *dropped* (with its sides, the cells around it fall back).
+   Input vertices never move: only lattice nodes do.  Nodes left are
+   re-classified: inside (located exactly in the domain's CDT), or outside.
+3. intersect: each side (between the possibly moved nodes) against the
+   boundary pieces near it.  Exact orient2d decides: a proper crossing
+   (opposite signs both ways) gives a point computed in floating point on the
+   piece, a + s (b - a); a piece end exactly on the side gives that boundary
+   vertex; a side along a piece (collinear) or through an unsnapped node on
+   a piece is dropped.  Crossings within ``MERGE`` times the side of a piece
+   end become that end, and crossings of one piece within that distance of
+   each other become one point (merging close intersection points).  With
+   ``keep_boundary`` a crossing that does not merge into a boundary node is
+   not allowed to split the piece: the side's parts ending there are dropped
+   and the cells on both sides of it are meshed as one polygon.
+4. clip: the side is cut at its crossings; the parts whose midpoint is inside
+   the domain (exact location) are kept.  The kept parts, the boundary pieces
+   (split at the new points) and the nodes are a planar straight line graph
+   whose faces are the cells' interior parts: each cell clipped by the
+   boundary (maybe into several pieces, with the hanging nodes of finer
+   neighbours and the boundary vertices inside it).  One run of the CDT
+   kernels triangulates every face at once without a new point: each face's
+   triangles are a constrained Delaunay triangulation of that polygon, so no
+   triangle inverts and every side is an edge, conforming with the neighbours
+   (templates included) and the boundary.
+5. fallback: any crossing, vertex on a constraint or coincident point the CDT
+   reports (a filtered side bent across something) drops the constraint sides
+   involved and the kernels run again (at most ``ROUNDS`` times); the cells
+   of every dropped side are counted as ``fallback`` cells: their union with
+   the neighbours is meshed by the same CDT, as the old gap was.
+
+Smoothing of the cut cells' free nodes and the gap refinement follow in
+``quadtree``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..domain import PlanarDomain
+from ..predicates import orient2d
+from .cdt import _EV_CROSS, _EV_OVERLAP, _EV_SPLIT, triangulate_domain  # noqa: F401
+from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all
+
+_JIT = {"cache": True, "nogil": True}
+
+SNAP = 0.25  # nodes closer than this many of their shortest side to the boundary move onto it
+MERGE = 0.5  # crossings closer than this many sides to a boundary node (or to each other) merge into it
+CHORD = 0.1  # a side between two boundary points whose midpoint is this close (times its length) is dropped
+ROUNDS = 4  # CDT runs dropping the constraint sides it reports, before the whole gap falls back
+
+
+# -- step 1: the sides ----------------------------------------------------------------------------
+
+
+@njit(**_JIT)
+def _cell_sides(lev, ix, iy, child, tk, tv, cells, lc):
+    """Every side of ``cells`` (halves where the neighbour is finer) as lattice key pairs counter-clockwise
+    around the cell, and the cell (index into ``cells``) each belongs to."""
+    M = (np.int64(1) << lc) + 1
+    out = np.empty((8 * cells.shape[0], 2), dtype=np.int64)
+    own = np.empty(8 * cells.shape[0], dtype=np.int64)
+    m = 0
+    for q in range(cells.shape[0]):
+        c = cells[q]
+        sh = lc - lev[c]
+        w = np.int64(1) << sh
+        X = ix[c] << sh
+        Y = iy[c] << sh
+        for d in range(4):
+            ax = X + (w if d == 1 or d == 2 else 0)
+            ay = Y + (w if d >= 2 else 0)
+            bx = X + (w if d == 0 or d == 1 else 0)
+            by = Y + (w if d == 1 or d == 2 else 0)
+            if _finer_across(lev, ix, iy, child, tk, tv, c, d):
+                mx = (ax + bx) // 2
+                my = (ay + by) // 2
+                out[m, 0] = ax * M + ay
+                out[m, 1] = mx * M + my
+                own[m] = q
+                out[m + 1, 0] = mx * M + my
+                out[m + 1, 1] = bx * M + by
+                own[m + 1] = q
+                m += 2
+            else:
+                out[m, 0] = ax * M + ay
+                out[m, 1] = bx * M + by
+                own[m] = q
+                m += 1
+    return out[:m], own[:m]
+
+
+# -- step 2: nearest boundary points -----------------------------------------------------------------
+
+
+@njit(**_JIT)
+def _nearest(P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist, Q, R):
+    """For each point Q[q], the nearest boundary piece closer than R[q]: (piece or -1, parameter, distance).
+
+    The pieces are found through the leaves within R[q] (``plist[pptr[c]:pptr[c + 1]]`` for leaf c): a
+    piece point closer than R lies in such a leaf, and the piece meets it."""
+    n = Q.shape[0]
+    best = np.full(n, -1, dtype=np.int64)
+    bt = np.zeros(n)
+    bd = np.full(n, np.inf)
+    stack = np.empty(4 * LEVELS + 8, dtype=np.int64)
+    for q in range(n):
+        px = Q[q, 0]
+        py = Q[q, 1]
+        r = R[q]
+        stack[0] = 0
+        top = 1
+        while top > 0:
+            top -= 1
+            c = stack[top]
+            side = S / float(np.int64(1) << lev[c])
+            x0 = X0 + ix[c] * side
+            y0 = Y0 + iy[c] * side
+            if px + r < x0 or px - r > x0 + side or py + r < y0 or py - r > y0 + side:
+                continue
+            if child[c] >= 0:
+                for k in range(4):
+                    stack[top] = child[c] + k
+                    top += 1
+                continue
+            for m in range(pptr[c], pptr[c + 1]):
+                e = plist[m]
+                ax = P[seg[e, 0], 0]
+                ay = P[seg[e, 0], 1]
+                dx = P[seg[e, 1], 0] - ax
+                dy = P[seg[e, 1], 1] - ay
+                ll = dx * dx + dy * dy
+                t = 0.0 if ll == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / ll, 0.0), 1.0)
+                ex = ax + t * dx - px
+                ey = ay + t * dy - py
+                dd = np.sqrt(ex * ex + ey * ey)
+                if dd < r and (dd < bd[q] or (dd == bd[q] and e < best[q])):
+                    bd[q] = dd
+                    bt[q] = t
+                    best[q] = e
+    return best, bt, bd
+
+
+@njit(**_JIT)
+def _strictly_between(ux, uy, vx, vy, px, py):
+    """For p on the line uv: does it lie strictly between u and v?"""
+    if abs(vx - ux) >= abs(vy - uy):
+        return min(ux, vx) < px < max(ux, vx)
+    return min(uy, vy) < py < max(uy, vy)
+
+
+@njit(**_JIT)
+def _on_closed(ax, ay, bx, by, px, py):
+    """For p on the line ab: does it lie on the closed segment ab?"""
+    if abs(bx - ax) >= abs(by - ay):
+        return min(ax, bx) <= px <= max(ax, bx)
+    return min(ay, by) <= py <= max(ay, by)
+
+
+@njit(**_JIT)
+def _param(ux, uy, vx, vy, px, py):
+    dx = vx - ux
+    dy = vy - uy
+    return ((px - ux) * dx + (py - uy) * dy) / (dx * dx + dy * dy)
+
+
+@njit(**_JIT)
+def _grow6(a, b, c, d, e, f):
+    n = a.shape[0]
+    a2 = np.empty(2 * n, dtype=a.dtype)
+    b2 = np.empty(2 * n, dtype=b.dtype)
+    c2 = np.empty(2 * n, dtype=c.dtype)
+    d2 = np.empty(2 * n, dtype=d.dtype)
+    e2 = np.empty(2 * n, dtype=e.dtype)
+    f2 = np.empty(2 * n, dtype=f.dtype)
+    a2[:n] = a
+    b2[:n] = b
+    c2[:n] = c
+    d2[:n] = d
+    e2[:n] = e
+    f2[:n] = f
+    return a2, b2, c2, d2, e2, f2
+
+
+# -- step 3: the sides against the boundary -----------------------------------------------------------
+
+
+@njit(**_JIT)
+def _crossings(X, sides, at, atp, P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist):
+    """Where each side (node indices into X) meets the boundary pieces near it.
+
+    ``at[v]``: the boundary vertex node v was snapped to, ``atp[v]`` the piece of the new point it was
+    snapped to (-1: none); the sides from v touch those pieces by construction and skip them.  Returns rows (side, piece, kind, vertex, s, t):
+    kind 0 a proper crossing at parameter s on the piece and t on the side; kind 1 the piece's end
+    ``vertex`` strictly inside the side (t on it); and per side a flag: dropped (collinear with a piece,
+    or an unsnapped end exactly on a piece).  Every decision is an exact orient2d sign."""
+    ns = sides.shape[0]
+    cap = 4 * ns + 16
+    rs = np.empty(cap, dtype=np.int64)
+    re = np.empty(cap, dtype=np.int64)
+    rk = np.empty(cap, dtype=np.int64)
+    rv = np.empty(cap, dtype=np.int64)
+    rsp = np.empty(cap)
+    rt = np.empty(cap)
+    bad = np.zeros(ns, dtype=np.bool_)
+    n = 0
+    stack = np.empty(4 * LEVELS + 8, dtype=np.int64)
+    for k in range(ns):
+        u = sides[k, 0]
+        v = sides[k, 1]
+        ux = X[u, 0]
+        uy = X[u, 1]
+        vx = X[v, 0]
+        vy = X[v, 1]
+        lx = min(ux, vx)
+        hx = max(ux, vx)
+        ly = min(uy, vy)
+        hy = max(uy, vy)
+        stack[0] = 0
+        top = 1
+        while top > 0:
+            top -= 1
+            c = stack[top]
+            side = S / float(np.int64(1) << lev[c])
+            x0 = X0 + ix[c] * side
+            y0 = Y0 + iy[c] * side
+            if hx < x0 or lx > x0 + side or hy < y0 or ly > y0 + side:
+                continue
+            if child[c] >= 0:
+                for q in range(4):
+                    stack[top] = child[c] + q
+                    top += 1
+                continue
+            for m in range(pptr[c], pptr[c + 1]):
+                e = plist[m]
+                a = seg[e, 0]
+                b = seg[e, 1]
+                if at[u] >= 0 and (at[u] == a or at[u] == b):
+                    continue
+                if at[v] >= 0 and (at[v] == a or at[v] == b):
+                    continue
+                if atp[u] == e or atp[v] == e:
+                    continue
+                ax = P[a, 0]
+                ay = P[a, 1]
+                bx = P[b, 0]
+                by = P[b, 1]
+                if max(ax, bx) < lx or min(ax, bx) > hx or max(ay, by) < ly or min(ay, by) > hy:
+                    continue
+                o1 = orient2d(ux, uy, vx, vy, ax, ay)
+                o2 = orient2d(ux, uy, vx, vy, bx, by)
+                if a == b:  # a free point: a vertex when on the side
+                    if o1 == 0.0 and _strictly_between(ux, uy, vx, vy, ax, ay):
+                        if n >= rs.shape[0]:
+                            rs, re, rk, rv, rsp, rt = _grow6(rs, re, rk, rv, rsp, rt)
+                        rs[n] = k
+                        re[n] = e
+                        rk[n] = 1
+                        rv[n] = a
+                        rsp[n] = 0.0
+                        rt[n] = _param(ux, uy, vx, vy, ax, ay)
+                        n += 1
+                    continue
+                o3 = orient2d(ax, ay, bx, by, ux, uy)
+                o4 = orient2d(ax, ay, bx, by, vx, vy)
+                if o1 == 0.0 and o2 == 0.0:
+                    # collinear: dropped when they overlap in more than a point
+                    if (_strictly_between(ux, uy, vx, vy, ax, ay) or _strictly_between(ux, uy, vx, vy, bx, by)
+                            or _strictly_between(ax, ay, bx, by, ux, uy)
+                            or _strictly_between(ax, ay, bx, by, vx, vy)
+                            or (ux == ax and uy == ay and vx == bx and vy == by)
+                            or (ux == bx and uy == by and vx == ax and vy == ay)):
+                        bad[k] = True
+                    continue
+                if (o3 == 0.0 and at[u] < 0 and atp[u] < 0 and _on_closed(ax, ay, bx, by, ux, uy)) or (
+                        o4 == 0.0 and at[v] < 0 and atp[v] < 0 and _on_closed(ax, ay, bx, by, vx, vy)):
+                    bad[k] = True  # an unsnapped node on the boundary (its snap was refused)
+                    continue
+                for w in range(2):  # a piece end strictly inside the side: the boundary passes a vertex
+                    o = o1 if w == 0 else o2
+                    px = ax if w == 0 else bx
+                    py = ay if w == 0 else by
+                    if o == 0.0 and _strictly_between(ux, uy, vx, vy, px, py):
+                        if n >= rs.shape[0]:
+                            rs, re, rk, rv, rsp, rt = _grow6(rs, re, rk, rv, rsp, rt)
+                        rs[n] = k
+                        re[n] = e
+                        rk[n] = 1
+                        rv[n] = a if w == 0 else b
+                        rsp[n] = 0.0 if w == 0 else 1.0
+                        rt[n] = _param(ux, uy, vx, vy, px, py)
+                        n += 1
+                if o1 * o2 < 0.0 and o3 * o4 < 0.0:
+                    dx = vx - ux
+                    dy = vy - uy
+                    fx = bx - ax
+                    fy = by - ay
+                    den = dx * fy - dy * fx
+                    s = ((ux - ax) * dy - (uy - ay) * dx) / -den
+                    t = ((ax - ux) * fy - (ay - uy) * fx) / den
+                    if n >= rs.shape[0]:
+                        rs, re, rk, rv, rsp, rt = _grow6(rs, re, rk, rv, rsp, rt)
+                    rs[n] = k
+                    re[n] = e
+                    rk[n] = 0
+                    rv[n] = -1
+                    rsp[n] = min(max(s, 1e-15), 1.0 - 1e-15)
+                    rt[n] = min(max(t, 1e-15), 1.0 - 1e-15)
+                    n += 1
+    return rs[:n], re[:n], rk[:n], rv[:n], rsp[:n], rt[:n], bad
+
+
+# -- the Python layer ------------------------------------------------------------------------------
+
+
+class ClipFailed(Exception):
+    """The cut cells could not be made into a planar graph (the caller falls back to the old gap)."""
+
+
+@dataclass
+class CutCells:
+    """The planar straight line graph of the cut cells and its CDT.
+
+    ``boundary``: the discretised domain with its pieces split at the new boundary points (snaps and
+    crossings; none with ``keep_boundary``); ``pslg``: its points then the lattice nodes kept (``tidx``:
+    each one's index among the template nodes, -1 for the others), its segments then the kept sides;
+    ``cdt``: the CDT arrays of ``pslg``.  The counts say what the steps did."""
+
+    boundary: PlanarDomain
+    pslg: PlanarDomain
+    cdt: object
+    tidx: np.ndarray
+    cells: int = 0
+    snapped: int = 0
+    dropped_nodes: int = 0
+    crossings: int = 0
+    merged_points: int = 0
+    new_points: int = 0
+    merged_cells: int = 0
+    fallback_cells: int = 0
+    rounds: int = 0
+    debug: dict = None
+
+
+def _piece_lists(tree, P, seg, touch):
+    pc, ps = tree.touch(P, seg, touch)
+    o = np.argsort(pc, kind="stable")
+    pptr = np.concatenate([[0], np.cumsum(np.bincount(pc, minlength=len(tree.lev)))]).astype(np.int64)
+    return pptr, np.ascontiguousarray(ps[o], dtype=np.int64)
+
+
+def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary: bool, touch: float) -> CutCells:
+    """Steps 1-5 of the module docstring for the leaves ``cells`` (not templates, not exterior)."""
+    P = dom.points
+    n0 = len(P)
+    nseg = len(dom.segments)
+    M = (1 << lc) + 1
+    unit = tree.S / float(1 << lc)
+    tk, tv = tree.hash()
+
+    # 1. sides, once each, with their one or two cells
+    sk, own = _cell_sides(tree.lev, tree.ix, tree.iy, tree.child, tk, tv, np.asarray(cells, np.int64), lc)
+    if not len(sk):
+        raise ClipFailed("no cells")
+    lo, hi = np.minimum(sk[:, 0], sk[:, 1]), np.maximum(sk[:, 0], sk[:, 1])
+    o = np.lexsort((hi, lo))
+    lo_s, hi_s = lo[o], hi[o]
+    first = np.r_[True, (lo_s[1:] != lo_s[:-1]) | (hi_s[1:] != hi_s[:-1])]
+    sid = np.cumsum(first) - 1
+    nside = int(sid[-1]) + 1
+    owner = np.full((nside, 2), -1, dtype=np.int64)
+    owner[sid[first], 0] = own[o][first]
+    second = ~first
+    owner[sid[second], 1] = own[o][second]
+    skeys = sk[o][first]
+    keys, inv = np.unique(skeys.ravel(), return_inverse=True)
+    sides = inv.reshape(-1, 2).astype(np.int64)
+    X = np.column_stack([tree.X0 + (keys // M) * unit, tree.Y0 + (keys % M) * unit])
+    nn = len(keys)
+    fixed = np.isin(keys, ukeys)
+    ll = unit * (np.abs(skeys[:, 0] // M - skeys[:, 1] // M) + np.abs(skeys[:, 0] % M - skeys[:, 1] % M))
+    smin = np.full(nn, np.inf)
+    np.minimum.at(smin, sides[:, 0], ll)
+    np.minimum.at(smin, sides[:, 1], ll)
+
+    # 2. filter: snap the nodes close to the boundary, nearest first
+    pptr, plist = _piece_lists(tree, P, seg, touch)
+    R = np.where(fixed, 0.0, SNAP * smin)
+    best, bt, bd = _nearest(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, plist,
+                            X, R)
+    at = np.full(nn, -1, dtype=np.int64)  # the boundary point a node sits on
+    atp = np.full(nn, -1, dtype=np.int64)  # the piece of a new snap point
+    dropped = np.zeros(nn, dtype=bool)
+    taken = set()
+    on_piece = {}  # piece -> [(parameter, point id)] of its new points
+    newpts, newpiece, newpar = [], [], []
+    for q in np.flatnonzero(best >= 0)[np.argsort(bd[best >= 0], kind="stable")]:
+        e = int(best[q])
+        a, b = int(seg[e, 0]), int(seg[e, 1])
+        L = smin[q]
+        pa, pb = P[a], P[b]
+        if keep_boundary or a == b:
+            da, db = np.hypot(*(X[q] - pa)), np.hypot(*(X[q] - pb))
+            node = a if da <= db else b
+            target = node if min(da, db) < SNAP * L else -1
+            new = None
+        else:
+            t = float(bt[q])
+            p = pa + t * (pb - pa)
+            da, db = np.hypot(*(p - pa)), np.hypot(*(p - pb))
+            if min(da, db) <= MERGE * L:
+                target, new = (a if da <= db else b), None
+            else:
+                target, new = -1, (t, p)
+        if target >= 0:
+            if target in taken:
+                dropped[q] = True
+                continue
+            taken.add(target)
+            at[q] = target
+            X[q] = P[target]
+            continue
+        if new is None:
+            dropped[q] = True
+            continue
+        t, p = new
+        elen = float(np.hypot(*(pb - pa)))
+        if any(abs(t - t2) * elen < MERGE * L for t2, _ in on_piece.get(e, ())):
+            dropped[q] = True
+            continue
+        pid = n0 + len(newpts)
+        newpts.append(p)
+        newpiece.append(e)
+        newpar.append(t)
+        on_piece.setdefault(e, []).append((t, pid))
+        at[q] = pid
+        atp[q] = e
+        X[q] = p
+    snapped = int(np.count_nonzero(at >= 0))
+    # re-classify the nodes that did not move: inside the domain or not (exact location)
+    free = (at < 0) & ~dropped & ~fixed
+    inside = fixed.copy()
+    if free.any():
+        inside[free] = _locate_all(cdt.xy[:cdt.npts], cdt.tri, cdt.half, cdt.alive, cdt.region, X[free])[0]
+
+    # 3. the sides against the boundary
+    rs, re, rk, rv, rsp, rt, bad = _crossings(X, sides, np.where(atp >= 0, -1, at), atp, P, seg, tree.X0, tree.Y0,
+                                              tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, plist)
+    # one row per (side, vertex) and per (side, piece)
+    key = np.where(rk == 1, rv, n0 + re) + (n0 + len(seg)) * rs
+    _, u = np.unique(key, return_index=True)
+    rs, re, rk, rv, rsp, rt = rs[u], re[u], rk[u], rv[u], rsp[u], rt[u]
+    crossings = int(np.count_nonzero(rk == 0))
+    pid = np.where(rk == 1, rv, -1)  # the boundary point of each row; -2: a crossing keep_boundary refuses
+    Lside = ll[rs]
+    elen = np.hypot(*(P[seg[re, 1]] - P[seg[re, 0]]).T)
+    merged = 0
+    for r in np.flatnonzero(rk == 0):
+        if rsp[r] * elen[r] <= MERGE * Lside[r]:
+            pid[r] = seg[re[r], 0]
+            merged += 1
+        elif (1.0 - rsp[r]) * elen[r] <= MERGE * Lside[r]:
+            pid[r] = seg[re[r], 1]
+            merged += 1
+        elif keep_boundary:
+            pid[r] = -2
+    if not keep_boundary:
+        todo = np.flatnonzero(pid == -1)
+        for e in np.unique(re[todo]):
+            rows = todo[re[todo] == e]
+            rows = rows[np.argsort(rsp[rows], kind="stable")]
+            anchors = sorted(on_piece.get(int(e), []))
+            for r in rows:
+                s_ = rsp[r]
+                near = [(abs(s_ - t2) * elen[r], p2) for t2, p2 in anchors if abs(s_ - t2) * elen[r] < MERGE * Lside[r]]
+                if near:
+                    pid[r] = min(near)[1]
+                    merged += 1
+                    continue
+                p = P[seg[e, 0]] + s_ * (P[seg[e, 1]] - P[seg[e, 0]])
+                pnew = n0 + len(newpts)
+                newpts.append(p)
+                newpiece.append(int(e))
+                newpar.append(float(s_))
+                anchors.append((float(s_), pnew))
+                on_piece.setdefault(int(e), []).append((float(s_), pnew))
+                pid[r] = pnew
+    B = np.vstack([P, np.asarray(newpts, dtype=np.float64).reshape(-1, 2)])
+    nb = len(B)
+
+    # the boundary pieces split at the new points
+    newpiece = np.asarray(newpiece, dtype=np.int64)
+    newpar = np.asarray(newpar, dtype=np.float64)
+    split = np.zeros(nseg, dtype=bool)
+    split[newpiece] = True
+    bseg = [dom.segments[~split]]
+    bmark = [dom.segment_markers[~split]]
+    for e in np.flatnonzero(split):
+        k = np.flatnonzero(newpiece == e)
+        k = k[np.argsort(newpar[k], kind="stable")]
+        chain = np.concatenate([[dom.segments[e, 0]], n0 + k, [dom.segments[e, 1]]])
+        bseg.append(np.column_stack([chain[:-1], chain[1:]]))
+        bmark.append(np.full(len(chain) - 1, dom.segment_markers[e]))
+    # keep the pieces' order where nothing was split (the line block follows the segments)
+    bseg_all = np.vstack(bseg)
+    bmark_all = np.concatenate(bmark).astype(np.int32)
+    pm = None
+    if dom.point_markers is not None:
+        pm = np.concatenate([dom.point_markers, dom.segment_markers[newpiece]]).astype(dom.point_markers.dtype)
+    if len(newpiece):
+        boundary = PlanarDomain(B, bseg_all, bmark_all, dom.holes, dom.regions, pm)
+    else:
+        boundary = dom
+
+    # 4. clip: the parts of each side between its crossings, kept when inside
+    BIG = nb + 1
+    ok_node = ~dropped & ((at >= 0) | inside)
+
+    def node_id(v):
+        return np.where(at[v] >= 0, at[v], BIG + v)
+
+    has = np.zeros(nside, dtype=bool)
+    has[rs] = True
+    part_a, part_b, part_side, mids, need = [], [], [], [], []
+    # sides with no crossing: one part
+    plain = np.flatnonzero(~has & ~bad)
+    u, v = sides[plain, 0], sides[plain, 1]
+    good = ok_node[u] & ok_node[v]
+    plain, u, v = plain[good], u[good], v[good]
+    both_in = (at[u] < 0) & (at[v] < 0)
+    part_a.append(node_id(u))
+    part_b.append(node_id(v))
+    part_side.append(plain)
+    mids.append(0.5 * (X[u] + X[v]))
+    need.append(~both_in)  # a part from a boundary point is located; inside nodes with no crossing between are in
+    # sides with crossings: the chain of points along the side
+    order = np.lexsort((rt, rs))
+    rs_o, pid_o, rt_o = rs[order], pid[order], rt[order]
+    starts = np.flatnonzero(np.r_[True, rs_o[1:] != rs_o[:-1]]) if len(rs_o) else np.zeros(0, dtype=np.int64)
+    ends = np.r_[starts[1:], len(rs_o)]
+    for s0, s1 in zip(starts, ends):
+        k = rs_o[s0]
+        if bad[k]:
+            continue
+        uu, vv = sides[k]
+        chain = np.concatenate([[node_id(np.array([uu]))[0]], pid_o[s0:s1], [node_id(np.array([vv]))[0]]])
+        tt = np.concatenate([[0.0], rt_o[s0:s1], [1.0]])
+        pa_, pb_ = chain[:-1], chain[1:]
+        xa = X[uu] + tt[:-1, None] * (X[vv] - X[uu])
+        xb = X[uu] + tt[1:, None] * (X[vv] - X[uu])
+        part_a.append(pa_)
+        part_b.append(pb_)
+        part_side.append(np.full(len(pa_), k))
+        mids.append(0.5 * (xa + xb))
+        need.append(np.ones(len(pa_), dtype=bool))
+    part_a = np.concatenate(part_a)
+    part_b = np.concatenate(part_b)
+    part_side = np.concatenate(part_side)
+    mids = np.concatenate(mids)
+    need = np.concatenate(need)
+    keep = np.ones(len(part_a), dtype=bool)
+    if need.any():
+        keep[need] = _locate_all(cdt.xy[:cdt.npts], cdt.tri, cdt.half, cdt.alive, cdt.region, mids[need])[0]
+    # a part ending at an outside node, at a refused crossing, or of no length is not a constraint
+    lattice_a = part_a >= BIG
+    lattice_b = part_b >= BIG
+    out_a = lattice_a & ~ok_node[np.where(lattice_a, part_a - BIG, 0)]
+    out_b = lattice_b & ~ok_node[np.where(lattice_b, part_b - BIG, 0)]
+    refused = (part_a == -2) | (part_b == -2)
+    located = keep.copy()
+    inconsistent = keep & (out_a | out_b)  # inside, yet from an outside node: a crossing was missed
+    keep &= ~(out_a | out_b) & ~refused & (part_a != part_b)
+    # a part between two boundary points on one original piece runs along the boundary: not a constraint
+    both_b = keep & ~lattice_a & ~lattice_b
+    lost_chord = np.zeros(0, dtype=np.int64)
+    if both_b.any():
+        pieces_of = _pieces_of_points(nb, n0, dom.segments, newpiece)
+        for i in np.flatnonzero(both_b):
+            if pieces_of[int(part_a[i])] & pieces_of[int(part_b[i])]:
+                keep[i] = False
+        # a chord whose midpoint is within CHORD times its length of the boundary cuts off a sliver
+        both_b &= keep
+        ch = np.flatnonzero(both_b)
+        if len(ch):
+            Q = 0.5 * (B[part_a[ch]] + B[part_b[ch]])
+            Lc = np.hypot(*(B[part_a[ch]] - B[part_b[ch]]).T)
+            near_b = _nearest(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, plist,
+                              Q, CHORD * Lc)[0]
+            keep[ch[near_b >= 0]] = False
+            lost_chord = ch[near_b >= 0]
+    # the cells the clipping cannot handle (a crossing keep_boundary refuses, a refused snap, a side along
+    # the boundary, a missed crossing) fall back to the old gap: none of their sides is a constraint, and
+    # of their nodes only those at least CLEAR times their shortest side from the boundary stay (as points)
+    lost_side = np.zeros(nside, dtype=bool)
+    lost_side[part_side[lost_chord]] = True
+    fallback_side = np.zeros(nside, dtype=bool)
+    fallback_side[part_side[refused & located]] = True
+    fallback_side[part_side[inconsistent]] = True
+    fallback_side[bad] = True
+    fallback_side[np.flatnonzero(dropped[sides[:, 0]] | dropped[sides[:, 1]])] = True
+    fbc = np.zeros(len(cells), dtype=bool)
+    ow = owner[fallback_side].ravel()
+    fbc[ow[ow >= 0]] = True
+    side_fb = fbc[owner[:, 0]] | ((owner[:, 1] >= 0) & fbc[np.maximum(owner[:, 1], 0)])
+    keep &= ~side_fb[part_side]
+    cand = np.unique(sides[side_fb].ravel())
+    cand = cand[(at[cand] < 0) & ~fixed[cand] & ok_node[cand]]
+    if len(cand):
+        close = _nearest(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, plist,
+                         X[cand], CLEAR * smin[cand])[0] >= 0
+        ok_node[cand[close]] = False
+        # the parts from the nodes left out go too
+        la = (part_a >= BIG) & ~ok_node[np.where(part_a >= BIG, part_a - BIG, 0)]
+        lb = (part_b >= BIG) & ~ok_node[np.where(part_b >= BIG, part_b - BIG, 0)]
+        gone = keep & (la | lb)
+        fallback_side[part_side[gone]] = True
+        keep &= ~gone
+    fallback_side |= side_fb
+
+    ca, cb, cside = part_a[keep], part_b[keep], part_side[keep]
+    # lattice nodes kept as points: the inside ones that did not move (template nodes included)
+    lat = np.flatnonzero(ok_node & (at < 0))
+    lat_index = np.full(nn, -1, dtype=np.int64)
+    lat_index[lat] = nb + np.arange(len(lat))
+
+    def final(ids):
+        return np.where(ids >= BIG, lat_index[np.maximum(ids - BIG, 0)], ids)
+
+    ca, cb = final(ca), final(cb)
+    cons = np.column_stack([np.minimum(ca, cb), np.maximum(ca, cb)])
+    cons, first_i = np.unique(cons, axis=0, return_index=True)
+    cside = cside[first_i]
+    bkey = set(map(tuple, np.sort(boundary.segments, axis=1).tolist()))
+    notb = np.array([tuple(c) not in bkey for c in cons.tolist()], dtype=bool) if len(cons) else np.zeros(0, bool)
+    cons, cside = cons[notb], cside[notb]
+    XY = np.vstack([B, X[lat]])
+    tkey = np.searchsorted(ukeys, keys[lat])
+    tidx = np.where(fixed[lat], tkey, -1)
+
+    # 5. the CDT of the graph; what it reports drops constraints (fallback), a few rounds
+    live_pt = np.ones(len(XY), dtype=bool)
+    live_c = np.ones(len(cons), dtype=bool)
+    nbs = len(boundary.segments)
+    rounds = 0
+    while True:
+        rounds += 1
+        use_pt = np.flatnonzero(live_pt)
+        remap = np.full(len(XY), -1, dtype=np.int64)
+        remap[use_pt] = np.arange(len(use_pt))
+        cc = cons[live_c]
+        ccm = remap[cc]
+        okc = (ccm >= 0).all(axis=1)
+        live_idx = np.flatnonzero(live_c)
+        live_c[live_idx[~okc]] = False
+        cc, ccm = cons[live_c], remap[cons[live_c]]
+        pslg = PlanarDomain(XY[use_pt], np.vstack([remap[boundary.segments], ccm]),
+                            np.concatenate([boundary.segment_markers, np.zeros(len(ccm), np.int32)]),
+                            dom.holes, None)
+        g = triangulate_domain(pslg)
+        ev = np.asarray(g.events[:4 * (len(g.events) // 4)], dtype=np.int64).reshape(-1, 4)
+        ev = ev[ev[:, 0] > 0] if len(ev) else ev
+        dupk = np.flatnonzero(g.dup[:len(use_pt)] >= 0)
+        clean = g.npts == len(use_pt) and not len(dupk) and not len(ev)
+        if clean:
+            break
+        if rounds >= ROUNDS:
+            raise ClipFailed("the cut cells' graph kept crossing itself")
+        live_idx = np.flatnonzero(live_c)
+        drop_c = set()
+        progress = False
+        for kind, s1, s2, vert in ev:
+            for s_ in (s1, s2):
+                if s_ >= nbs:
+                    drop_c.add(int(s_ - nbs))
+            if kind == _EV_SPLIT and s1 < nbs:
+                # a boundary piece through a lattice node: drop the node
+                p_in = int(g.order[vert]) if 0 <= vert < len(g.order) else -1
+                if p_in >= 0 and use_pt[p_in] >= nb:
+                    live_pt[use_pt[p_in]] = False
+                    progress = True
+        for k in dupk:
+            for p_in in (int(g.order[k]), int(g.order[g.dup[k]])):
+                if use_pt[p_in] >= nb:
+                    live_pt[use_pt[p_in]] = False
+                    progress = True
+        if drop_c:
+            live_c[live_idx[np.array(sorted(drop_c), dtype=np.int64)]] = False
+            progress = True
+        if not progress:
+            raise ClipFailed("the CDT reports a problem of the boundary itself")
+    fallback_side[cside[~live_c]] = True
+    fb_cells = np.unique(owner[fallback_side].ravel())
+    mg_cells = np.unique(owner[lost_side & ~fallback_side].ravel())
+    fb_cells = fb_cells[fb_cells >= 0]
+    mg_cells = np.setdiff1d(mg_cells[mg_cells >= 0], fb_cells)
+    return CutCells(boundary=boundary, pslg=pslg, cdt=g, tidx=tidx[live_pt[nb:]] if len(tidx) else tidx,
+                    cells=len(cells), snapped=snapped, dropped_nodes=int(np.count_nonzero(dropped)),
+                    crossings=crossings, merged_points=merged, new_points=nb - n0, merged_cells=len(mg_cells),
+                    fallback_cells=len(fb_cells), rounds=rounds,
+                    debug=dict(cons=cons, cside=cside, sides=sides, X=X, at=at, atp=atp, keys=keys, rs=rs, pid=pid,
+                               rt=rt, rk=rk, re=re, inside=inside, ok=ok_node))
+
+
+def _pieces_of_points(nb, n0, segments, newpiece):
+    """For each boundary point, the set of original pieces it lies on (its own piece for a new point)."""
+    out = [set() for _ in range(nb)]
+    for e, (a, b) in enumerate(segments.tolist()):
+        out[a].add(e)
+        out[b].add(e)
+    for j, e in enumerate(newpiece.tolist()):
+        out[n0 + j].add(e)
+    return out
+
