@@ -967,8 +967,9 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
             b = np.where(r > 0, np.minimum(b, r), b)
         return b
 
+    turn = _turning(P, dom.segments)
     tree, boundary, inside, gap_splits, balance_splits, curvature_splits = _build_tree(
-        P, seg, target, field_, int(min_level), max_level, cdt, area_bound, _turning(P, dom.segments))
+        P, seg, target, field_, int(min_level), max_level, cdt, area_bound, turn)
     times["tree"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -995,7 +996,8 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     cut, whole_fallback = None, False
     cut_leaves = np.flatnonzero(leaf & ~template & (inside | boundary))
     try:
-        cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH)
+        cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH,
+                           np.flatnonzero(turn >= np.radians(CURVE_ANGLE)))
     except qb.ClipFailed:
         whole_fallback = True
     times["boundary cells"] = time.perf_counter() - t0

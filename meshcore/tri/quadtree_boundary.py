@@ -62,7 +62,8 @@ from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all
 
 _JIT = {"cache": True, "nogil": True}
 
-SNAP = 0.25  # nodes closer than this many of their shortest side to the boundary move onto it
+SNAP = 0.3  # nodes closer than this many of their shortest side to the boundary move onto it
+CORNER = 0.5  # before that, a node this close (times its shortest side) to a sharp input corner moves onto it
 MERGE = 0.5  # crossings closer than this many sides to a boundary node (or to each other) merge into it
 CHORD = 0.1  # a side between two boundary points whose midpoint is this close (times its length) is dropped
 ROUNDS = 4  # CDT runs dropping the constraint sides it reports, before the whole gap falls back
@@ -367,7 +368,8 @@ def _piece_lists(tree, P, seg, touch):
     return pptr, np.ascontiguousarray(ps[o], dtype=np.int64)
 
 
-def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary: bool, touch: float) -> CutCells:
+def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary: bool, touch: float,
+              corners=None) -> CutCells:
     """Steps 1-5 of the module docstring for the leaves ``cells`` (not templates, not exterior)."""
     P = dom.points
     n0 = len(P)
@@ -410,6 +412,19 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     atp = np.full(nn, -1, dtype=np.int64)  # the piece of a new snap point
     dropped = np.zeros(nn, dtype=bool)
     taken = set()
+    if corners is not None and len(corners):
+        # corners first: the nearest node within CORNER s(q) of a sharp input vertex moves onto it
+        cp = np.column_stack([corners, corners]).astype(np.int64)
+        cptr, clist = _piece_lists(tree, P, cp, touch)
+        cb, _, cd = _nearest(P, cp, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, cptr, clist, X,
+                             np.where(fixed, 0.0, CORNER * smin))
+        for q in np.flatnonzero(cb >= 0)[np.argsort(cd[cb >= 0], kind="stable")]:
+            v = int(corners[cb[q]])
+            if v not in taken:
+                taken.add(v)
+                at[q] = v
+                X[q] = P[v]
+                best[q] = -1
     on_piece = {}  # piece -> [(parameter, point id)] of its new points
     newpts, newpiece, newpar = [], [], []
     for q in np.flatnonzero(best >= 0)[np.argsort(bd[best >= 0], kind="stable")]:
@@ -651,9 +666,9 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     bkey = set(map(tuple, np.sort(boundary.segments, axis=1).tolist()))
     notb = np.array([tuple(c) not in bkey for c in cons.tolist()], dtype=bool) if len(cons) else np.zeros(0, bool)
     cons, cside = cons[notb], cside[notb]
-    XY = np.vstack([B, X[lat]])
     tkey = np.searchsorted(ukeys, keys[lat])
     tidx = np.where(fixed[lat], tkey, -1)
+    XY = np.vstack([B, X[lat]])
 
     # 5. the CDT of the graph; what it reports drops constraints (fallback), a few rounds
     live_pt = np.ones(len(XY), dtype=bool)
