@@ -507,3 +507,131 @@ def test_hypothesis_star_polygons_with_holes(case):
     assert r.template_min_angle >= 45.0 - 1e-9 or r.template_cells == 0
     # with the segments as given, a long segment next to small cells makes thin triangles: only > 0 then
     assert quality.measure(m, "min_angle").min() > (0.0 if keep else 0.5)
+    # the boundary cells are clipped, the fallback to the gap treatment is rare
+    assert not r.whole_fallback and r.fallback_cells <= max(8, 0.1 * r.cut_cells)
+
+
+# -- boundary cells: cut by the boundary, filtered, clipped ---------------------------------------------
+
+
+def spiral(turns=1.6, w=0.12, n=90):
+    """A thick spiral arm: the centre line r = 0.3 + 0.25 t / (2 pi), offset by w / 2 to both sides."""
+    t = np.linspace(0.0, 2 * np.pi * turns, n)
+    r = 0.3 + 0.25 * t / (2 * np.pi)
+    c, s = np.cos(t), np.sin(t)
+    outer = np.column_stack([(r + w / 2) * c, (r + w / 2) * s])
+    inner = np.column_stack([(r - w / 2) * c, (r - w / 2) * s])
+    return np.vstack([outer, inner[::-1]])
+
+
+def letter_e():
+    return np.array([[0, 0], [1, 0], [1, 0.2], [0.25, 0.2], [0.25, 0.4], [0.8, 0.4], [0.8, 0.6], [0.25, 0.6],
+                     [0.25, 0.8], [1, 0.8], [1, 1], [0, 1]], float)
+
+
+def letter_a():
+    """An "A": a triangle with a notch at the base and a triangular hole."""
+    outer = np.array([[0, 0], [0.3, 0], [0.4, 0.25], [0.6, 0.25], [0.7, 0], [1, 0], [0.55, 1.2], [0.45, 1.2]])
+    hole = np.array([[0.43, 0.45], [0.57, 0.45], [0.5, 0.75]])
+    return outer, [hole]
+
+
+def thin_slots():
+    """A plate with two slots 0.02 wide cut in from its top side."""
+    return np.array([[0, 0], [1, 0], [1, 1], [0.71, 1], [0.71, 0.3], [0.69, 0.3], [0.69, 1], [0.31, 1],
+                     [0.31, 0.4], [0.29, 0.4], [0.29, 1], [0, 1]], float)
+
+
+CUT_CASES = {
+    "spiral": (spiral(), [], 0.03),
+    "letter E": (letter_e(), [], 0.05),
+    "letter A": (*letter_a(), 0.04),
+    "thin slots": (thin_slots(), [], 0.05),
+    "ring": (circle((0, 0), 1.0, 60), [circle((0.1, 0.0), 0.5, 40, 0.3)], 0.08),
+}
+
+
+def cut_points_on_lines(res):
+    """{pslg point index: mesh point index} by coordinates (the graph's points are the mesh's before smoothing)."""
+    at = {tuple(p): i for i, p in enumerate(res.points.tolist())}
+    return np.array([at[tuple(p)] for p in res.cut.pslg.points.tolist()])
+
+
+@pytest.mark.parametrize("name", list(CASES) + list(CUT_CASES))
+@pytest.mark.parametrize("keep", [False, True])
+def test_boundary_cells_are_clipped_and_conforming(name, keep):
+    """Every shape: the cut cells' graph is meshed without a new point; each kept side and boundary piece is an
+    edge of the triangles before smoothing; those triangles are counter-clockwise (exact); the input vertices
+    are nodes, unmoved; keep_boundary adds no boundary point; the fallback is rare."""
+    from meshcore.predicates import orient2d
+
+    outer, holes, h = {**CASES, **CUT_CASES}[name]
+    d = PlanarDomain.from_loops([outer] + holes)
+    res = qt._mesh_arrays(d, method_field(d, h, None, None, "quadtree"), keep, None)
+    r = res.report
+    assert res.cut is not None and not r.whole_fallback
+    idx = cut_points_on_lines(res)
+    edges = {tuple(e) for e in np.sort(np.vstack([res.triangles[:, [0, 1]], res.triangles[:, [1, 2]],
+                                                  res.triangles[:, [2, 0]]]), axis=1).tolist()}
+    S = np.sort(idx[res.cut.pslg.segments], axis=1)
+    assert all(tuple(e) in edges for e in S.tolist()), "a side or boundary piece is not an edge"
+    P = res.points
+    for a, b, c in res.triangles[~res.template]:
+        assert orient2d(*P[a], *P[b], *P[c]) > 0, "a boundary cell's triangle inverts"
+    assert np.array_equal(P[:len(d.points)], d.points), "an input vertex moved"
+    if keep:
+        # no boundary point may be added: the cells a piece crosses between its ends are meshed by the gap
+        # treatment (counted apart, as keep_boundary's cost), the others are clipped
+        assert r.new_boundary_points == 0 and len(res.domain.points) == len(d.points)
+        assert r.unsplit_cells <= r.cut_cells
+    else:
+        assert r.unsplit_cells == 0
+    assert r.snapped > 0 and r.cut_cells > 0
+    assert r.fallback_cells <= max(8, 0.15 * r.cut_cells), f"{r.fallback_cells} of {r.cut_cells} cells fell back"
+    m, r2 = quadtree(d, size=h, keep_boundary=keep)
+    check_mesh(d, m, [outer], holes)
+    assert r2.template_min_angle >= 45.0 - 1e-9 or r2.template_cells == 0
+    if not keep:
+        assert r2.smallest_angle > 10.0
+
+
+def test_snapping_moves_lattice_nodes_onto_the_boundary():
+    """A node closer than SNAP of its shortest side to the boundary is moved onto it: no node of the graph (other
+    than boundary points) is that close; the boundary points added lie on their input segments."""
+    from meshcore.tri import quadtree_boundary as qb
+
+    outer, holes, h = CASES["plate"]
+    d = PlanarDomain.from_loops([outer] + holes)
+    res = qt._mesh_arrays(d, Uniform(h), False, None)
+    cut = res.cut
+    nb = len(res.domain.points)
+    assert cut.snapped > 0 and cut.new_points > 0 and cut.merged_points > 0 and cut.crossings > 0
+    Q = cut.pslg.points[nb:]
+    dom = res.domain
+    a, b = dom.points[dom.segments[:, 0]], dom.points[dom.segments[:, 1]]
+    ab = b - a
+    t = np.clip(((Q[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0, 1)
+    dist = np.linalg.norm(Q[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    side = res.tree.side()[res.tree.child < 0].min()
+    assert dist.min() >= qb.SNAP * side / 2 * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("scale, shift", [(1e-6, 0.0), (1e5, 3e5)])
+def test_tiny_and_huge_coordinates(scale, shift):
+    outer, holes, h = CASES["square with holes"]
+    outer = outer * scale + shift
+    holes = [hh * scale + shift for hh in holes]
+    d = PlanarDomain.from_loops([outer] + holes)
+    m, r = quadtree(d, size=h * scale)
+    check_mesh(d, m, [outer], holes)
+    assert not r.whole_fallback and r.smallest_angle > 15.0
+
+
+def test_curvature_splits_cells_where_the_boundary_bends():
+    """A 12-gon (30 degrees per vertex, a smooth bend by CURVE_ANGLE's measure) kept as given: cells holding two
+    of its vertices turn 60 degrees and are split; a square's corners are features, not curvature."""
+    ring = circle((0, 0), 1.0, 12)
+    _, r = quadtree(PlanarDomain.from_loops([ring]), size=1.0, keep_boundary=True)
+    assert r.curvature_splits > 0
+    _, r = quadtree(PlanarDomain.from_loops([square()]), size=0.1)
+    assert r.curvature_splits == 0

@@ -726,6 +726,7 @@ class QuadtreeReport:
     new_boundary_points: int = 0
     merged_cells: int = 0
     fallback_cells: int = 0
+    unsplit_cells: int = 0
     whole_fallback: bool = False
     smallest_angle: float = 0.0
     template_min_angle: float = 0.0
@@ -816,6 +817,7 @@ class _Result:
     report: QuadtreeReport
     template_cells: np.ndarray = None
     fan: np.ndarray = None  # template triangles of cells with midside nodes
+    cut: object = None  # the cut cells' graph (quadtree_boundary.CutCells), None when the whole gap fell back
 
 
 def _classify(tree: _Tree, P, seg, cdt):
@@ -1068,11 +1070,12 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
         report.merged_points, report.new_boundary_points = cut.merged_points, cut.new_points
         report.dropped_nodes, report.merged_cells, report.fallback_cells = (cut.dropped_nodes, cut.merged_cells,
                                                                             cut.fallback_cells)
+        report.unsplit_cells = cut.unsplit_cells
     else:
         report.fallback_cells = len(cut_leaves)
     if len(tt):
         report.template_min_angle = float(_angles(points, nb + tt).min())
-    return _Result(bdom, points, triangles, is_template, tree, report, cells, is_fan)
+    return _Result(bdom, points, triangles, is_template, tree, report, cells, is_fan, cut)
 
 
 def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) -> np.ndarray:

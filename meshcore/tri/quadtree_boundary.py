@@ -357,6 +357,7 @@ class CutCells:
     new_points: int = 0
     merged_cells: int = 0
     fallback_cells: int = 0
+    unsplit_cells: int = 0
     rounds: int = 0
     debug: dict = None
 
@@ -411,6 +412,7 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     at = np.full(nn, -1, dtype=np.int64)  # the boundary point a node sits on
     atp = np.full(nn, -1, dtype=np.int64)  # the piece of a new snap point
     dropped = np.zeros(nn, dtype=bool)
+    forbidden = np.zeros(nn, dtype=bool)  # dropped because keep_boundary adds no boundary point
     taken = set()
     if corners is not None and len(corners):
         # corners first: the nearest node within CORNER s(q) of a sharp input vertex moves onto it
@@ -453,8 +455,9 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
             at[q] = target
             X[q] = P[target]
             continue
-        if new is None:
+        if new is None:  # keep_boundary: no boundary node within reach, and no point may be added
             dropped[q] = True
+            forbidden[q] = True
             continue
         t, p = new
         elen = float(np.hypot(*(pb - pa)))
@@ -626,15 +629,26 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     # of their nodes only those at least CLEAR times their shortest side from the boundary stay (as points)
     lost_side = np.zeros(nside, dtype=bool)
     lost_side[part_side[lost_chord]] = True
+    refused_side = np.zeros(nside, dtype=bool)
+    refused_side[part_side[refused & located]] = True
+    refused_side[forbidden[sides[:, 0]] | forbidden[sides[:, 1]]] = True
     fallback_side = np.zeros(nside, dtype=bool)
-    fallback_side[part_side[refused & located]] = True
     fallback_side[part_side[inconsistent]] = True
     fallback_side[bad] = True
-    fallback_side[np.flatnonzero(dropped[sides[:, 0]] | dropped[sides[:, 1]])] = True
+    conflict = dropped & ~forbidden
+    fallback_side[conflict[sides[:, 0]] | conflict[sides[:, 1]]] = True
+    unsplit = np.zeros(len(cells), dtype=bool)  # keep_boundary's cost: a crossing it may not add
+    ow = owner[refused_side].ravel()
+    unsplit[ow[ow >= 0]] = True
     fbc = np.zeros(len(cells), dtype=bool)
     ow = owner[fallback_side].ravel()
     fbc[ow[ow >= 0]] = True
-    side_fb = fbc[owner[:, 0]] | ((owner[:, 1] >= 0) & fbc[np.maximum(owner[:, 1], 0)])
+    fbc_first = fbc.copy()
+    fbc |= unsplit
+    # the sides of a template cell (one cut cell, both nodes template nodes) always stay: the templates'
+    # outline is what separates their triangles from the rest
+    outline = (owner[:, 1] < 0) & fixed[sides].all(axis=1)
+    side_fb = (fbc[owner[:, 0]] | ((owner[:, 1] >= 0) & fbc[np.maximum(owner[:, 1], 0)])) & ~outline
     keep &= ~side_fb[part_side]
     cand = np.unique(sides[side_fb].ravel())
     cand = cand[(at[cand] < 0) & ~fixed[cand] & ok_node[cand]]
@@ -646,9 +660,7 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
         la = (part_a >= BIG) & ~ok_node[np.where(part_a >= BIG, part_a - BIG, 0)]
         lb = (part_b >= BIG) & ~ok_node[np.where(part_b >= BIG, part_b - BIG, 0)]
         gone = keep & (la | lb)
-        fallback_side[part_side[gone]] = True
         keep &= ~gone
-    fallback_side |= side_fb
 
     ca, cb, cside = part_a[keep], part_b[keep], part_side[keep]
     # lattice nodes kept as points: the inside ones that did not move (template nodes included)
@@ -709,27 +721,37 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
                 # a boundary piece through a lattice node: drop the node
                 p_in = int(g.order[vert]) if 0 <= vert < len(g.order) else -1
                 if p_in >= 0 and use_pt[p_in] >= nb:
+                    if tidx[use_pt[p_in] - nb] >= 0:
+                        raise ClipFailed("a boundary piece passes through a template node")
                     live_pt[use_pt[p_in]] = False
                     progress = True
         for k in dupk:
             for p_in in (int(g.order[k]), int(g.order[g.dup[k]])):
                 if use_pt[p_in] >= nb:
+                    if tidx[use_pt[p_in] - nb] >= 0:
+                        raise ClipFailed("a point coincides with a template node")
                     live_pt[use_pt[p_in]] = False
                     progress = True
         if drop_c:
-            live_c[live_idx[np.array(sorted(drop_c), dtype=np.int64)]] = False
+            gone_c = live_idx[np.array(sorted(drop_c), dtype=np.int64)]
+            if outline[cside[gone_c]].any():
+                raise ClipFailed("the templates' outline was crossed")
+            live_c[gone_c] = False
             progress = True
         if not progress:
             raise ClipFailed("the CDT reports a problem of the boundary itself")
-    fallback_side[cside[~live_c]] = True
-    fb_cells = np.unique(owner[fallback_side].ravel())
-    mg_cells = np.unique(owner[lost_side & ~fallback_side].ravel())
-    fb_cells = fb_cells[fb_cells >= 0]
-    mg_cells = np.setdiff1d(mg_cells[mg_cells >= 0], fb_cells)
+    # fallback cells: those the clipping could not handle, and those of a side the CDT rounds dropped
+    late = np.zeros(nside, dtype=bool)
+    late[cside[~live_c]] = True
+    ow = owner[late].ravel()
+    fbc_first[ow[ow >= 0]] = True
+    fb_cells = np.flatnonzero(fbc_first & ~unsplit)
+    mg_cells = np.unique(owner[lost_side].ravel())
+    mg_cells = np.setdiff1d(mg_cells[mg_cells >= 0], np.flatnonzero(fbc_first | unsplit))
     return CutCells(boundary=boundary, pslg=pslg, cdt=g, tidx=tidx[live_pt[nb:]] if len(tidx) else tidx,
                     cells=len(cells), snapped=snapped, dropped_nodes=int(np.count_nonzero(dropped)),
                     crossings=crossings, merged_points=merged, new_points=nb - n0, merged_cells=len(mg_cells),
-                    fallback_cells=len(fb_cells), rounds=rounds,
+                    fallback_cells=len(fb_cells), unsplit_cells=int(np.count_nonzero(unsplit)), rounds=rounds,
                     debug=dict(cons=cons, cside=cside, sides=sides, X=X, at=at, atp=atp, keys=keys, rs=rs, pid=pid,
                                rt=rt, rk=rk, re=re, inside=inside, ok=ok_node))
 
