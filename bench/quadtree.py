@@ -6,12 +6,13 @@ Cases (uniform size h): the unit square at h = 0.05 and h = 0.02; the plate
 with holes (a 4 x 2 plate, two circular holes and a slot) at h = 0.05 and
 h = 0.02.  Reported per case: elements, smallest angle, mean and harmonic
 radius ratio (2r / R, ``meshcore.quality``), seconds (best of ``repeat``,
-after a numba warm-up) and the per-phase seconds of the best run.
+after a numba warm-up), the per-phase seconds of the best run, and the
+boundary cells clipped and fallen back to the gap treatment.
 
 Scaling: the unit square at h = 0.04 / 2^k (k = 0..4, about 1.5 thousand to
 0.4 million triangles), with seconds / (N log2 N) per run; near-constant
 values mean the N log N growth the method promises (a tree of depth log N,
-a constant number of neighbour lookups per cell, the CDT of the gap).  Writes
+a constant number of neighbour lookups per cell, one CDT of the cut cells).  Writes
 bench/out/quadtree.json.
 """
 
@@ -68,9 +69,12 @@ def main():
         m, s, r = run(loops, h, args.repeat)
         a = stats(m)
         rows.append(dict(case=name, h=h, **a, seconds=s, phases=r.times, leaves=sum(r.cells_per_level),
-                         template_cells=r.template_cells))
+                         template_cells=r.template_cells, cut_cells=r.cut_cells, snapped=r.snapped,
+                         fallback_cells=r.fallback_cells, whole_fallback=r.whole_fallback))
         print(f"{name:18s} h={h:<6g} {a['elements']:8d} el  min {a['smallest_angle']:5.2f} deg  "
-              f"rr {a['mean_radius_ratio']:.4f} / {a['harmonic_radius_ratio']:.4f}  {s:7.3f} s", flush=True)
+              f"rr {a['mean_radius_ratio']:.4f} / {a['harmonic_radius_ratio']:.4f}  {s:7.3f} s  "
+              f"cut cells {r.cut_cells} (fallback {r.fallback_cells}{', whole gap' if r.whole_fallback else ''})",
+              flush=True)
     scaling = []
     for k in range(5):
         h = 0.04 / 2 ** k

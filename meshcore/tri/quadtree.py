@@ -20,6 +20,12 @@ Phases:
    - (features) the pieces meeting the cell are not one chain through shared
      vertices: a narrow gap, or two non-adjacent parts of the boundary in
      one cell (up to ``max_level``);
+   - (curvature) the boundary turns by more than ``CURVE_ANGLE`` = 40 degrees
+     in the closed cell (the sum of the turning angles pi - angle of its
+     vertices where two segments meet, corners sharper than CURVE_ANGLE left
+     out: they are features, resolved by their pieces' targets) and
+     s > ``CURVE_MIN`` t, t the least target of its pieces (so at most two
+     levels below the size the targets give);
    - its level is below ``min_level``;
    then, once the leaves are classified (step 4), only the inside ones are
    split while (global) s > sqrt(2) h, h the least of the field at the
@@ -50,25 +56,34 @@ Phases:
    to every corner and midside node, 4 to 8 triangles.  Each side is one
    edge or two halves exactly as the neighbour sees it, so the templates are
    conforming with each other (no hanging node).
-6. boundary cells: the gap between the templates' union and the boundary
-   (the boundary cells and the inside cells ``NEAR`` keeps back) is
-   triangulated by the constrained Delaunay kernels: a domain of the
-   discretised segments, the outer sides of the templates' union (with
-   their midside nodes) as segments, the domain's hole seeds, and as free
-   points the corners of the gap's leaves that lie inside the domain and at
-   least ``CLEAR`` times their smallest leaf's side from every piece (the
-   interior corners of boundary cells the classical method keeps; the closer
-   ones, which it would snap onto the boundary, are left out).  The CDT's
-   triangles inside a template cell are dropped and the template triangles
-   take their place.  So the boundary nodes are exactly those of step 1,
-   nothing is ever intersected with a cell (no intersection point can break
-   the topology), and every template side on the gap is an edge of it.
-   Then the gap's triangles with a smallest angle below ``GAP_ANGLE`` get
-   their circumcentre (``_refine_gap``: Delaunay refinement that never
-   splits a segment, so a circumcentre outside the gap, on a segment or in
-   the diametral circle of a nearby segment is skipped; at most twice the
-   gap's triangles are added, none of circumradius below a quarter of the
-   smallest boundary target).
+6. boundary cells (``quadtree_boundary``, the classical treatment): the
+   leaves that are not templates (boundary cells and the inside cells NEAR
+   keeps back) are cut by the boundary.  Their sides (halved at the hanging
+   midside nodes of finer neighbours) are filtered: a side's node closer than
+   ``SNAP`` = 0.3 of its shortest side to the boundary moves onto it (onto a
+   sharp input corner within ``CORNER`` = 0.5 first, else onto the nearest
+   boundary point, which becomes a boundary node unless one lies within
+   ``MERGE`` = 0.5), then the sides are intersected with the boundary pieces
+   (exact orient2d decides; crossing points in floating point on the piece;
+   crossings near a boundary node or near each other merged).  The kept parts
+   of the sides, the boundary split at the new points and the nodes form a
+   planar graph whose faces are the cells' interior parts (a cell may give
+   several), with the boundary vertices inside them; one run of the CDT kernels
+   triangulates every face without a new point, so each side is an edge,
+   conforming with the neighbours and with the boundary.  With
+   ``keep_boundary`` no boundary point is added: a cell whose side crosses a
+   piece away from its ends is meshed with its neighbours by the gap
+   treatment (its sides dropped, its corners kept only ``CLEAR`` = 0.75 sides
+   away from the boundary), and counted (``unsplit_cells``); cells whose
+   graph the CDT reports as crossing itself get the same treatment
+   (``fallback_cells``; zero to 3% of the cut cells on the test shapes), and
+   if that does not settle it in ``ROUNDS`` runs, the whole gap falls back to
+   the constrained Delaunay gap of the templates' outline
+   (``whole_fallback``).  Then the cut cells' triangles with a smallest angle
+   below ``GAP_ANGLE`` get their circumcentre (``_refine_gap``: Delaunay
+   refinement that never splits a segment, so a circumcentre outside the cut
+   cells, on a segment or in the diametral circle of a nearby segment is
+   skipped).
 7. assemble and smooth: ``assemble`` gives ``cdt``'s layout (regions flooded
    from the seeds).  Then the triangles that can gain (those touching a gap
    node or a fan template) are smoothed: ``SMOOTH_SWEEPS`` sweeps of
@@ -78,13 +93,15 @@ Phases:
    star's worst radius ratio does not drop).
 
 Guarantee: the mesh is valid and counter-clockwise, every discretised
-segment is an edge, the triangles' area is the domain's.  Every template
+segment is a chain of edges (split where cell sides cross it unless
+``keep_boundary``; no input vertex ever moves), the triangles' area is the
+domain's.  Every template
 triangle is right isosceles: angles 45, 45, 90 degrees, radius ratio
 2 r / R = 2 (sqrt 2 - 1) = 0.828; that is the interior quality floor before
 smoothing, and smoothing never lowers the mesh's worst radius ratio.  The
-gap triangles have no proven bound (they follow the boundary's angles and
-how its nodes fall against the cells; measured smallest angles 26-35
-degrees on the shapes of the tests); ``min_angle`` is checked and the
+boundary cells' triangles have no proven bound (they follow the boundary's
+angles and how it cuts the cells; measured smallest angles 18-38 degrees on
+the shapes of the tests); ``min_angle`` is checked and the
 violations reported, not enforced; ``max_area`` and the regions' bounds are
 met by every template triangle and reported (``above_area``) for the rest.
 Cost: O(N log N) for N triangles (tree depth log N, O(1) neighbour lookups,
@@ -694,9 +711,17 @@ class QuadtreeReport:
     - ``balance_splits``: leaves split by the 2:1 rule; ``gap_splits``: leaves
       split because they held two non-adjacent parts of the boundary;
     - ``boundary_points``: nodes after discretising; ``template_triangles``,
-      ``gap_triangles``: triangles from templates and from the gap's CDT;
-      ``gap_steiner``: cell corners kept as gap nodes; ``gap_refined``:
-      circumcentres the gap's refinement added;
+      ``gap_triangles``: triangles from templates and in the boundary cells;
+      ``gap_steiner``: cell corners kept as nodes by the whole-gap fallback;
+      ``gap_refined``: circumcentres the boundary cells' refinement added;
+      ``curvature_splits``: leaves split because the boundary bends in them;
+    - boundary cells (``quadtree_boundary``): ``cut_cells`` clipped,
+      ``snapped`` nodes moved onto the boundary, ``dropped_nodes`` (a refused
+      snap), ``crossings`` of sides and pieces, ``merged_points`` (crossings
+      and snaps merged into a boundary node or another crossing),
+      ``new_boundary_points``, ``merged_cells`` (a side along the boundary
+      dropped), ``fallback_cells`` (meshed by the gap treatment),
+      ``unsplit_cells`` (keep_boundary's), ``whole_fallback``;
     - ``smallest_angle`` (degrees, final mesh), ``template_min_angle`` (before
       smoothing), ``mean_radius_ratio``; ``min_angle`` the requested bound and
       ``violations`` the triangles below it; ``above_area``: triangles larger than
@@ -743,9 +768,17 @@ class QuadtreeReport:
                  f"boundary, {self.exterior:,} exterior; {self.balance_splits:,} split for 2:1 balance, "
                  f"{self.gap_splits:,} for narrow gaps).")
         tris = (f"{self.template_triangles + self.gap_triangles:,} triangles ({self.template_triangles:,} from "
-                f"templates of {self.template_cells:,} cells, {self.gap_triangles:,} in the gap to the boundary); "
+                f"templates of {self.template_cells:,} cells, {self.gap_triangles:,} in the boundary cells); "
                 f"smallest angle {self.smallest_angle:.1f} degrees, mean radius ratio {self.mean_radius_ratio:.3f}.")
-        out = [cells, tris, "Seconds: " + ", ".join(f"{k} {v:.3f}" for k, v in self.times.items()) + "."]
+        if self.whole_fallback:
+            cut = "The boundary cells could not be clipped; the gap to the boundary was meshed as one."
+        else:
+            cut = (f"{self.cut_cells:,} boundary cells clipped ({self.snapped:,} nodes snapped onto the boundary, "
+                   f"{self.crossings:,} crossings, {self.merged_points:,} merged, {self.new_boundary_points:,} "
+                   f"boundary points added); {self.fallback_cells:,} fell back to the gap treatment"
+                   + (f", {self.unsplit_cells:,} unsplit (keep_boundary adds no boundary point)."
+                      if self.unsplit_cells else "."))
+        out = [cells, tris, cut, "Seconds: " + ", ".join(f"{k} {v:.3f}" for k, v in self.times.items()) + "."]
         out += bound_lines(self.min_angle, self.violations, self.above_area, "the quadtree")
         return out + self.notes
 
