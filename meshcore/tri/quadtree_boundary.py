@@ -63,7 +63,7 @@ from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all
 _JIT = {"cache": True, "nogil": True}
 
 SNAP = 0.3  # nodes closer than this many of their shortest side to the boundary move onto it
-CORNER = 0.5  # before that, a node this close (times its shortest side) to a sharp input corner moves onto it
+CORNER = 0.75  # before that, a node this close (times its shortest side) to a sharp input corner moves onto it
 MERGE = 0.5  # crossings closer than this many sides to a boundary node (or to each other) merge into it
 CHORD = 0.1  # a side between two boundary points whose midpoint is this close (times its length) is dropped
 ROUNDS = 4  # CDT runs dropping the constraint sides it reports, before the whole gap falls back
@@ -414,6 +414,7 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     dropped = np.zeros(nn, dtype=bool)
     forbidden = np.zeros(nn, dtype=bool)  # dropped because keep_boundary adds no boundary point
     taken = set()
+    cb_near = np.zeros(nn, dtype=bool)
     if corners is not None and len(corners):
         # corners first: the nearest node within CORNER s(q) of a sharp input vertex moves onto it
         cp = np.column_stack([corners, corners]).astype(np.int64)
@@ -427,12 +428,21 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
                 at[q] = v
                 X[q] = P[v]
                 best[q] = -1
+        # a node that close to a corner taken by a nearer one is in the corner's wedge: it snaps onto the
+        # boundary from as far (else it would split the corner's angle)
+        wedge = np.flatnonzero((cb >= 0) & (at < 0))
+        if len(wedge):
+            wb, wt, wd = _nearest(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr,
+                                  plist, X[wedge], CORNER * smin[wedge])
+            best[wedge], bt[wedge], bd[wedge] = wb, wt, wd
+            cb_near[wedge] = True
     on_piece = {}  # piece -> [(parameter, point id)] of its new points
     newpts, newpiece, newpar = [], [], []
     for q in np.flatnonzero(best >= 0)[np.argsort(bd[best >= 0], kind="stable")]:
         e = int(best[q])
         a, b = int(seg[e, 0]), int(seg[e, 1])
         L = smin[q]
+        optional = bool(cb_near[q]) and bd[q] >= SNAP * smin[q]  # a wedge node that may also stay
         pa, pb = P[a], P[b]
         if keep_boundary or a == b:
             da, db = np.hypot(*(X[q] - pa)), np.hypot(*(X[q] - pb))
@@ -449,20 +459,19 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
                 target, new = -1, (t, p)
         if target >= 0:
             if target in taken:
-                dropped[q] = True
+                dropped[q] = not optional
                 continue
             taken.add(target)
             at[q] = target
             X[q] = P[target]
             continue
         if new is None:  # keep_boundary: no boundary node within reach, and no point may be added
-            dropped[q] = True
-            forbidden[q] = True
+            dropped[q] = forbidden[q] = not optional
             continue
         t, p = new
         elen = float(np.hypot(*(pb - pa)))
         if any(abs(t - t2) * elen < MERGE * L for t2, _ in on_piece.get(e, ())):
-            dropped[q] = True
+            dropped[q] = not optional
             continue
         pid = n0 + len(newpts)
         newpts.append(p)
