@@ -61,7 +61,7 @@ Phases:
    keeps back) are cut by the boundary.  Their sides (halved at the hanging
    midside nodes of finer neighbours) are filtered: a side's node closer than
    ``SNAP`` = 0.3 of its shortest side to the boundary moves onto it (onto a
-   sharp input corner within ``CORNER`` = 0.5 first, else onto the nearest
+   sharp input corner within ``CORNER`` = 0.75 first, else onto the nearest
    boundary point, which becomes a boundary node unless one lies within
    ``MERGE`` = 0.5), then the sides are intersected with the boundary pieces
    (exact orient2d decides; crossing points in floating point on the piece;

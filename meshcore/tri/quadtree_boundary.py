@@ -9,8 +9,10 @@ The cells that are not templates (the boundary cells, and the inside cells
    finer (the hanging midside nodes), once, with the cells that own it.  Its
    nodes are lattice points; template nodes among them never move.
 2. filter (snap): a node q closer than ``SNAP`` s(q) to the boundary, s(q)
-   its shortest side, moves onto its nearest boundary point: the boundary node
-   there when one lies within ``MERGE`` s(q) of that point (with
+   its shortest side, moves onto its nearest boundary point (onto a sharp
+   input corner within ``CORNER`` s(q) first, the nearest node per corner;
+   the others that close are in its wedge and may snap from that far): the
+   boundary node there when one lies within ``MERGE`` s(q) of that point (with
    ``keep_boundary``, only a boundary node within ``SNAP`` s(q) of q, since
    no boundary point may be added), else a new boundary point splitting the
    piece.  Nearest first; a target taken by another node is refused, and the
@@ -26,23 +28,29 @@ The cells that are not templates (the boundary cells, and the inside cells
    end become that end, and crossings of one piece within that distance of
    each other become one point (merging close intersection points).  With
    ``keep_boundary`` a crossing that does not merge into a boundary node is
-   not allowed to split the piece: the side's parts ending there are dropped
-   and the cells on both sides of it are meshed as one polygon.
+   not allowed to split the piece: the cells of that side fall back (step 5).
 4. clip: the side is cut at its crossings; the parts whose midpoint is inside
-   the domain (exact location) are kept.  The kept parts, the boundary pieces
-   (split at the new points) and the nodes are a planar straight line graph
-   whose faces are the cells' interior parts: each cell clipped by the
-   boundary (maybe into several pieces, with the hanging nodes of finer
-   neighbours and the boundary vertices inside it).  One run of the CDT
-   kernels triangulates every face at once without a new point: each face's
-   triangles are a constrained Delaunay triangulation of that polygon, so no
-   triangle inverts and every side is an edge, conforming with the neighbours
+   the domain (exact location) are kept, except a part between two boundary
+   points whose midpoint lies within ``CHORD`` times its length of the
+   boundary (it would cut off a sliver; the cells on both sides are meshed
+   as one, ``merged_cells``).  The kept parts, the boundary pieces (split at
+   the new points) and the nodes are a planar straight line graph whose
+   faces are the cells' interior parts: each cell clipped by the boundary
+   (maybe into several pieces, with the hanging nodes of finer neighbours and
+   the boundary vertices inside it).  One run of the CDT kernels triangulates
+   every face at once without a new point: each face's triangles are a
+   constrained Delaunay triangulation of that polygon, so no triangle
+   inverts and every side is an edge, conforming with the neighbours
    (templates included) and the boundary.
-5. fallback: any crossing, vertex on a constraint or coincident point the CDT
-   reports (a filtered side bent across something) drops the constraint sides
-   involved and the kernels run again (at most ``ROUNDS`` times); the cells
-   of every dropped side are counted as ``fallback`` cells: their union with
-   the neighbours is meshed by the same CDT, as the old gap was.
+5. fallback: a cell the clipping cannot handle (a refused snap, a side along
+   a piece, a crossing missed, a crossing ``keep_boundary`` may not add) loses
+   its sides and its corners within ``quadtree.CLEAR`` sides of the boundary,
+   so it is meshed with its neighbours as the old gap was (``fallback_cells``;
+   ``unsplit_cells`` for keep_boundary's).  Whatever the CDT then reports (a
+   constraint crossing another or through a vertex, coincident points)
+   drops the constraints and points involved, and the kernels run again, at
+   most ``ROUNDS`` times; the templates' outline is never dropped: if it
+   would be, ``ClipFailed`` tells the caller to mesh the whole gap the old way.
 
 Smoothing of the cut cells' free nodes and the gap refinement follow in
 ``quadtree``.
@@ -57,7 +65,7 @@ from numba import njit
 
 from ..domain import PlanarDomain
 from ..predicates import orient2d
-from .cdt import _EV_CROSS, _EV_OVERLAP, _EV_SPLIT, triangulate_domain  # noqa: F401
+from .cdt import _EV_SPLIT, triangulate_domain
 from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all
 
 _JIT = {"cache": True, "nogil": True}
@@ -359,7 +367,7 @@ class CutCells:
     fallback_cells: int = 0
     unsplit_cells: int = 0
     rounds: int = 0
-    debug: dict = None
+    debug: dict = None  # the intermediate arrays (sides, nodes, snaps, crossings, constraints), for inspection
 
 
 def _piece_lists(tree, P, seg, touch):
