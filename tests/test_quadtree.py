@@ -635,3 +635,20 @@ def test_curvature_splits_cells_where_the_boundary_bends():
     assert r.curvature_splits > 0
     _, r = quadtree(PlanarDomain.from_loops([square()]), size=0.1)
     assert r.curvature_splits == 0
+
+
+def test_whole_gap_fallback_still_meshes(monkeypatch):
+    """When the cut cells cannot be made a planar graph (forced here), the old gap treatment meshes the gap:
+    valid, exact, conforming, and the report says so."""
+    from meshcore.tri import quadtree_boundary as qb
+
+    def fail(*args, **kwargs):
+        raise qb.ClipFailed("forced")
+
+    monkeypatch.setattr(qb, "cut_cells", fail)
+    outer, holes, h = CASES["plate"]
+    d = PlanarDomain.from_loops([outer] + holes)
+    m, r = quadtree(d, size=h)
+    check_mesh(d, m, [outer], holes)
+    assert r.whole_fallback and r.gap_steiner > 0 and r.fallback_cells > 0
+    assert "could not be clipped" in " ".join(r.summary())
