@@ -217,8 +217,8 @@ def _crossings(X, sides, at, atp, P, seg, X0, Y0, S, lev, ix, iy, child, pptr, p
     """Where each side (node indices into X) meets the boundary pieces near it.
 
     ``at[v]``: the boundary vertex node v was snapped to, ``atp[v]`` the piece of the new point it was
-    snapped to (-1: none); the sides from v touch those pieces by construction and skip them.  Returns rows (side, piece, kind, vertex, s, t):
-    kind 0 a proper crossing at parameter s on the piece and t on the side; kind 1 the piece's end
+    snapped to (-1: none); the sides from v touch those pieces by construction and skip them.  Returns
+    rows (side, piece, kind, vertex, s, t): kind 0 a proper crossing at parameter s on the piece and t on the side; kind 1 the piece's end
     ``vertex`` strictly inside the side (t on it); and per side a flag: dropped (collinear with a piece,
     or an unsnapped end exactly on a piece).  Every decision is an exact orient2d sign."""
     ns = sides.shape[0]
@@ -507,16 +507,14 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     pid = np.where(rk == 1, rv, -1)  # the boundary point of each row; -2: a crossing keep_boundary refuses
     Lside = ll[rs]
     elen = np.hypot(*(P[seg[re, 1]] - P[seg[re, 0]]).T)
-    merged = 0
-    for r in np.flatnonzero(rk == 0):
-        if rsp[r] * elen[r] <= MERGE * Lside[r]:
-            pid[r] = seg[re[r], 0]
-            merged += 1
-        elif (1.0 - rsp[r]) * elen[r] <= MERGE * Lside[r]:
-            pid[r] = seg[re[r], 1]
-            merged += 1
-        elif keep_boundary:
-            pid[r] = -2
+    cross = rk == 0
+    to_a = cross & (rsp * elen <= MERGE * Lside)
+    to_b = cross & ~to_a & ((1.0 - rsp) * elen <= MERGE * Lside)
+    pid[to_a] = seg[re[to_a], 0]
+    pid[to_b] = seg[re[to_b], 1]
+    merged = int(np.count_nonzero(to_a | to_b))
+    if keep_boundary:
+        pid[cross & ~to_a & ~to_b] = -2
     if not keep_boundary:
         todo = np.flatnonzero(pid == -1)
         for e in np.unique(re[todo]):
@@ -589,23 +587,27 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     # sides with crossings: the chain of points along the side
     order = np.lexsort((rt, rs))
     rs_o, pid_o, rt_o = rs[order], pid[order], rt[order]
-    starts = np.flatnonzero(np.r_[True, rs_o[1:] != rs_o[:-1]]) if len(rs_o) else np.zeros(0, dtype=np.int64)
-    ends = np.r_[starts[1:], len(rs_o)]
-    for s0, s1 in zip(starts, ends):
-        k = rs_o[s0]
-        if bad[k]:
-            continue
-        uu, vv = sides[k]
-        chain = np.concatenate([[node_id(np.array([uu]))[0]], pid_o[s0:s1], [node_id(np.array([vv]))[0]]])
-        tt = np.concatenate([[0.0], rt_o[s0:s1], [1.0]])
-        pa_, pb_ = chain[:-1], chain[1:]
-        xa = X[uu] + tt[:-1, None] * (X[vv] - X[uu])
-        xb = X[uu] + tt[1:, None] * (X[vv] - X[uu])
-        part_a.append(pa_)
-        part_b.append(pb_)
-        part_side.append(np.full(len(pa_), k))
-        mids.append(0.5 * (xa + xb))
-        need.append(np.ones(len(pa_), dtype=bool))
+    ok_row = ~bad[rs_o]
+    rs_o, pid_o, rt_o = rs_o[ok_row], pid_o[ok_row], rt_o[ok_row]
+    if len(rs_o):
+        first = np.r_[True, rs_o[1:] != rs_o[:-1]]
+        last = np.r_[rs_o[1:] != rs_o[:-1], True]
+        su, sv = sides[rs_o, 0], sides[rs_o, 1]
+        # the part ending at each row's point (from the side's start or the previous row's point), and the
+        # part from each side's last point to its end
+        prev_id = np.where(first, node_id(su), np.roll(pid_o, 1))
+        prev_t = np.where(first, 0.0, np.roll(rt_o, 1))
+        ka = np.concatenate([prev_id, pid_o[last]])
+        kb = np.concatenate([pid_o, node_id(sv[last])])
+        ta = np.concatenate([prev_t, rt_o[last]])
+        tb = np.concatenate([rt_o, np.ones(int(np.count_nonzero(last)))])
+        ks = np.concatenate([rs_o, rs_o[last]])
+        xu, xv = X[sides[ks, 0]], X[sides[ks, 1]]
+        part_a.append(ka)
+        part_b.append(kb)
+        part_side.append(ks)
+        mids.append(xu + (0.5 * (ta + tb))[:, None] * (xv - xu))
+        need.append(np.ones(len(ka), dtype=bool))
     part_a = np.concatenate(part_a)
     part_b = np.concatenate(part_b)
     part_side = np.concatenate(part_side)
@@ -627,10 +629,19 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     both_b = keep & ~lattice_a & ~lattice_b
     lost_chord = np.zeros(0, dtype=np.int64)
     if both_b.any():
-        pieces_of = _pieces_of_points(nb, n0, dom.segments, newpiece)
-        for i in np.flatnonzero(both_b):
-            if pieces_of[int(part_a[i])] & pieces_of[int(part_b[i])]:
-                keep[i] = False
+        i = np.flatnonzero(both_b)
+        pa_, pb_ = part_a[i], part_b[i]
+        S0, S1 = dom.segments[:, 0], dom.segments[:, 1]
+        own_piece = np.concatenate([np.full(n0, -1, dtype=np.int64), newpiece])  # the piece of a new point
+        ea, eb = own_piece[pa_], own_piece[pb_]
+        ea0, eb0 = np.maximum(ea, 0), np.maximum(eb, 0)
+        W = np.int64(nb + 1)
+        okey = np.minimum(S0, S1).astype(np.int64) * W + np.maximum(S0, S1)
+        shared = (((ea >= 0) & (eb >= 0) & (ea == eb))
+                  | ((ea >= 0) & ((pb_ == S0[ea0]) | (pb_ == S1[ea0])))
+                  | ((eb >= 0) & ((pa_ == S0[eb0]) | (pa_ == S1[eb0])))
+                  | ((ea < 0) & (eb < 0) & np.isin(np.minimum(pa_, pb_) * W + np.maximum(pa_, pb_), okey)))
+        keep[i[shared]] = False
         # a chord whose midpoint is within CHORD times its length of the boundary cuts off a sliver
         both_b &= keep
         ch = np.flatnonzero(both_b)
@@ -692,8 +703,9 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
     cons = np.column_stack([np.minimum(ca, cb), np.maximum(ca, cb)])
     cons, first_i = np.unique(cons, axis=0, return_index=True)
     cside = cside[first_i]
-    bkey = set(map(tuple, np.sort(boundary.segments, axis=1).tolist()))
-    notb = np.array([tuple(c) not in bkey for c in cons.tolist()], dtype=bool) if len(cons) else np.zeros(0, bool)
+    W = np.int64(nb + nn + 1)
+    bs = np.sort(boundary.segments, axis=1).astype(np.int64)
+    notb = ~np.isin(cons[:, 0].astype(np.int64) * W + cons[:, 1], bs[:, 0] * W + bs[:, 1])
     cons, cside = cons[notb], cside[notb]
     tkey = np.searchsorted(ukeys, keys[lat])
     tidx = np.where(fixed[lat], tkey, -1)
@@ -771,15 +783,4 @@ def cut_cells(tree, dom: PlanarDomain, seg, cells, ukeys, lc, cdt, keep_boundary
                     fallback_cells=len(fb_cells), unsplit_cells=int(np.count_nonzero(unsplit)), rounds=rounds,
                     debug=dict(cons=cons, cside=cside, sides=sides, X=X, at=at, atp=atp, keys=keys, rs=rs, pid=pid,
                                rt=rt, rk=rk, re=re, inside=inside, ok=ok_node))
-
-
-def _pieces_of_points(nb, n0, segments, newpiece):
-    """For each boundary point, the set of original pieces it lies on (its own piece for a new point)."""
-    out = [set() for _ in range(nb)]
-    for e, (a, b) in enumerate(segments.tolist()):
-        out[a].add(e)
-        out[b].add(e)
-    for j, e in enumerate(newpiece.tolist()):
-        out[n0 + j].add(e)
-    return out
 
