@@ -20,6 +20,12 @@ Phases:
    - (features) the pieces meeting the cell are not one chain through shared
      vertices: a narrow gap, or two non-adjacent parts of the boundary in
      one cell (up to ``max_level``);
+   - (curvature) the boundary turns by more than ``CURVE_ANGLE`` = 40 degrees
+     in the closed cell (the sum of the turning angles pi - angle of its
+     vertices where two segments meet, corners sharper than CURVE_ANGLE left
+     out: they are features, resolved by their pieces' targets) and
+     s > ``CURVE_MIN`` t, t the least target of its pieces (so at most two
+     levels below the size the targets give);
    - its level is below ``min_level``;
    then, once the leaves are classified (step 4), only the inside ones are
    split while (global) s > sqrt(2) h, h the least of the field at the
@@ -50,25 +56,34 @@ Phases:
    to every corner and midside node, 4 to 8 triangles.  Each side is one
    edge or two halves exactly as the neighbour sees it, so the templates are
    conforming with each other (no hanging node).
-6. boundary cells: the gap between the templates' union and the boundary
-   (the boundary cells and the inside cells ``NEAR`` keeps back) is
-   triangulated by the constrained Delaunay kernels: a domain of the
-   discretised segments, the outer sides of the templates' union (with
-   their midside nodes) as segments, the domain's hole seeds, and as free
-   points the corners of the gap's leaves that lie inside the domain and at
-   least ``CLEAR`` times their smallest leaf's side from every piece (the
-   interior corners of boundary cells the classical method keeps; the closer
-   ones, which it would snap onto the boundary, are left out).  The CDT's
-   triangles inside a template cell are dropped and the template triangles
-   take their place.  So the boundary nodes are exactly those of step 1,
-   nothing is ever intersected with a cell (no intersection point can break
-   the topology), and every template side on the gap is an edge of it.
-   Then the gap's triangles with a smallest angle below ``GAP_ANGLE`` get
-   their circumcentre (``_refine_gap``: Delaunay refinement that never
-   splits a segment, so a circumcentre outside the gap, on a segment or in
-   the diametral circle of a nearby segment is skipped; at most twice the
-   gap's triangles are added, none of circumradius below a quarter of the
-   smallest boundary target).
+6. boundary cells (``quadtree_boundary``, the classical treatment): the
+   leaves that are not templates (boundary cells and the inside cells NEAR
+   keeps back) are cut by the boundary.  Their sides (halved at the hanging
+   midside nodes of finer neighbours) are filtered: a side's node closer than
+   ``SNAP`` = 0.3 of its shortest side to the boundary moves onto it (onto a
+   sharp input corner within ``CORNER`` = 0.75 first, else onto the nearest
+   boundary point, which becomes a boundary node unless one lies within
+   ``MERGE`` = 0.5), then the sides are intersected with the boundary pieces
+   (exact orient2d decides; crossing points in floating point on the piece;
+   crossings near a boundary node or near each other merged).  The kept parts
+   of the sides, the boundary split at the new points and the nodes form a
+   planar graph whose faces are the cells' interior parts (a cell may give
+   several), with the boundary vertices inside them; one run of the CDT kernels
+   triangulates every face without a new point, so each side is an edge,
+   conforming with the neighbours and with the boundary.  With
+   ``keep_boundary`` no boundary point is added: a cell whose side crosses a
+   piece away from its ends is meshed with its neighbours by the gap
+   treatment (its sides dropped, its corners kept only ``CLEAR`` = 0.75 sides
+   away from the boundary), and counted (``unsplit_cells``); cells whose
+   graph the CDT reports as crossing itself get the same treatment
+   (``fallback_cells``; zero to 3% of the cut cells on the test shapes), and
+   if that does not settle it in ``ROUNDS`` runs, the whole gap falls back to
+   the constrained Delaunay gap of the templates' outline
+   (``whole_fallback``).  Then the cut cells' triangles with a smallest angle
+   below ``GAP_ANGLE`` get their circumcentre (``_refine_gap``: Delaunay
+   refinement that never splits a segment, so a circumcentre outside the cut
+   cells, on a segment or in the diametral circle of a nearby segment is
+   skipped).
 7. assemble and smooth: ``assemble`` gives ``cdt``'s layout (regions flooded
    from the seeds).  Then the triangles that can gain (those touching a gap
    node or a fan template) are smoothed: ``SMOOTH_SWEEPS`` sweeps of
@@ -78,13 +93,15 @@ Phases:
    star's worst radius ratio does not drop).
 
 Guarantee: the mesh is valid and counter-clockwise, every discretised
-segment is an edge, the triangles' area is the domain's.  Every template
+segment is a chain of edges (split where cell sides cross it unless
+``keep_boundary``; no input vertex ever moves), the triangles' area is the
+domain's.  Every template
 triangle is right isosceles: angles 45, 45, 90 degrees, radius ratio
 2 r / R = 2 (sqrt 2 - 1) = 0.828; that is the interior quality floor before
 smoothing, and smoothing never lowers the mesh's worst radius ratio.  The
-gap triangles have no proven bound (they follow the boundary's angles and
-how its nodes fall against the cells; measured smallest angles 26-35
-degrees on the shapes of the tests); ``min_angle`` is checked and the
+boundary cells' triangles have no proven bound (they follow the boundary's
+angles and how it cuts the cells; measured smallest angles 18-38 degrees on
+the shapes of the tests); ``min_angle`` is checked and the
 violations reported, not enforced; ``max_area`` and the regions' bounds are
 met by every template triangle and reported (``above_area``) for the rest.
 Cost: O(N log N) for N triangles (tree depth log N, O(1) neighbour lookups,
@@ -123,6 +140,8 @@ GAP_LEVELS = 8  # default max_level: the level of the smallest target plus this 
 SMOOTH_SWEEPS = 5  # constrained Laplacian sweeps over the gap and fan templates (see _smooth)
 OPTIMIZE_SWEEPS = 3  # then max-min (Freitag and Ollivier-Gooch) sweeps over the gap's free nodes
 PAD = 1.0 / 64.0  # root square padding, so no boundary lies on the root's edges
+CURVE_ANGLE = 40.0  # a cell where the boundary turns through more than this (degrees; corners excluded) ...
+CURVE_MIN = 0.5  # ... is split while its side exceeds this many times the least target of its pieces
 
 # children of a cell: k = dx + 2 dy; directions of the sides: bottom, right, top, left
 _DX = np.array([0, 1, 0, -1], dtype=np.int64)
@@ -692,9 +711,17 @@ class QuadtreeReport:
     - ``balance_splits``: leaves split by the 2:1 rule; ``gap_splits``: leaves
       split because they held two non-adjacent parts of the boundary;
     - ``boundary_points``: nodes after discretising; ``template_triangles``,
-      ``gap_triangles``: triangles from templates and from the gap's CDT;
-      ``gap_steiner``: cell corners kept as gap nodes; ``gap_refined``:
-      circumcentres the gap's refinement added;
+      ``gap_triangles``: triangles from templates and in the boundary cells;
+      ``gap_steiner``: cell corners kept as nodes by the whole-gap fallback;
+      ``gap_refined``: circumcentres the boundary cells' refinement added;
+      ``curvature_splits``: leaves split because the boundary bends in them;
+    - boundary cells (``quadtree_boundary``): ``cut_cells`` clipped,
+      ``snapped`` nodes moved onto the boundary, ``dropped_nodes`` (a refused
+      snap), ``crossings`` of sides and pieces, ``merged_points`` (crossings
+      and snaps merged into a boundary node or another crossing),
+      ``new_boundary_points``, ``merged_cells`` (a side along the boundary
+      dropped), ``fallback_cells`` (meshed by the gap treatment),
+      ``unsplit_cells`` (keep_boundary's), ``whole_fallback``;
     - ``smallest_angle`` (degrees, final mesh), ``template_min_angle`` (before
       smoothing), ``mean_radius_ratio``; ``min_angle`` the requested bound and
       ``violations`` the triangles below it; ``above_area``: triangles larger than
@@ -715,6 +742,17 @@ class QuadtreeReport:
     gap_triangles: int
     gap_steiner: int = 0
     gap_refined: int = 0
+    curvature_splits: int = 0
+    cut_cells: int = 0
+    snapped: int = 0
+    dropped_nodes: int = 0
+    crossings: int = 0
+    merged_points: int = 0
+    new_boundary_points: int = 0
+    merged_cells: int = 0
+    fallback_cells: int = 0
+    unsplit_cells: int = 0
+    whole_fallback: bool = False
     smallest_angle: float = 0.0
     template_min_angle: float = 0.0
     mean_radius_ratio: float = 0.0
@@ -730,9 +768,17 @@ class QuadtreeReport:
                  f"boundary, {self.exterior:,} exterior; {self.balance_splits:,} split for 2:1 balance, "
                  f"{self.gap_splits:,} for narrow gaps).")
         tris = (f"{self.template_triangles + self.gap_triangles:,} triangles ({self.template_triangles:,} from "
-                f"templates of {self.template_cells:,} cells, {self.gap_triangles:,} in the gap to the boundary); "
+                f"templates of {self.template_cells:,} cells, {self.gap_triangles:,} in the boundary cells); "
                 f"smallest angle {self.smallest_angle:.1f} degrees, mean radius ratio {self.mean_radius_ratio:.3f}.")
-        out = [cells, tris, "Seconds: " + ", ".join(f"{k} {v:.3f}" for k, v in self.times.items()) + "."]
+        if self.whole_fallback:
+            cut = "The boundary cells could not be clipped; the gap to the boundary was meshed as one."
+        else:
+            cut = (f"{self.cut_cells:,} boundary cells clipped ({self.snapped:,} nodes snapped onto the boundary, "
+                   f"{self.crossings:,} crossings, {self.merged_points:,} merged, {self.new_boundary_points:,} "
+                   f"boundary points added); {self.fallback_cells:,} fell back to the gap treatment"
+                   + (f", {self.unsplit_cells:,} unsplit (keep_boundary adds no boundary point)."
+                      if self.unsplit_cells else "."))
+        out = [cells, tris, cut, "Seconds: " + ", ".join(f"{k} {v:.3f}" for k, v in self.times.items()) + "."]
         out += bound_lines(self.min_angle, self.violations, self.above_area, "the quadtree")
         return out + self.notes
 
@@ -804,6 +850,7 @@ class _Result:
     report: QuadtreeReport
     template_cells: np.ndarray = None
     fan: np.ndarray = None  # template triangles of cells with midside nodes
+    cut: object = None  # the cut cells' graph (quadtree_boundary.CutCells), None when the whole gap fell back
 
 
 def _classify(tree: _Tree, P, seg, cdt):
@@ -847,7 +894,7 @@ def _planar_graph(dom: PlanarDomain):
     return clean, triangulate_domain(clean)
 
 
-def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
+def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound, turn=None):
     """Phases 2-4: the refined, 2:1 balanced, classified tree; (tree, boundary, inside, gap and balance splits).
 
     The boundary refinement runs first (cells met by pieces, and ``min_level``); then the leaves are
@@ -863,6 +910,12 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
                  np.zeros(1, np.int64), np.full(1, -1, np.int64), np.zeros(1))
     tree.hc = tree.sample(np.zeros(1, np.int64), field_)
     gap_splits = 0
+    curvature_splits = 0
+    # the vertices where the boundary bends smoothly; a sharper corner is a feature of its own, resolved
+    # by the targets of its pieces
+    bend = (np.zeros(0, dtype=np.int64) if turn is None
+            else np.flatnonzero((turn > 0) & (turn < np.radians(CURVE_ANGLE))))
+    vv = np.column_stack([bend, bend])
     while True:  # boundary refinement
         leaf = tree.child < 0
         side = tree.side()
@@ -874,8 +927,16 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
         o = np.argsort(pc, kind="stable")
         gap = _gaps(pc[o], ps[o], seg, len(tree.lev)) & ~split
         split |= gap
+        if len(bend):  # curvature: the boundary turns more than CURVE_ANGLE within the cell (corners excluded)
+            vc, vs = tree.touch(P, vv, TOUCH)
+            total = np.bincount(vc, weights=turn[bend[vs]], minlength=len(tree.lev))
+            curved = leaf & ~split & (total > np.radians(CURVE_ANGLE)) & (side > CURVE_MIN * tmin)
+            split |= curved
+        else:
+            curved = np.zeros(len(tree.lev), dtype=bool)
         split &= tree.lev < max_level
         gap_splits += int(np.count_nonzero(gap & split))
+        curvature_splits += int(np.count_nonzero(curved & split))
         cells = np.flatnonzero(split)
         if not len(cells):
             break
@@ -900,7 +961,7 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound):
         balance_splits += len(cells)
         tree.split(cells, field_)
     boundary, inside, _ = _classify(tree, P, seg, cdt)
-    return tree, boundary, inside, gap_splits, balance_splits
+    return tree, boundary, inside, gap_splits, balance_splits, curvature_splits
 
 
 def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, min_level: int = 0,
@@ -941,8 +1002,9 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
             b = np.where(r > 0, np.minimum(b, r), b)
         return b
 
-    tree, boundary, inside, gap_splits, balance_splits = _build_tree(P, seg, target, field_, int(min_level),
-                                                                     max_level, cdt, area_bound)
+    turn = _turning(P, dom.segments)
+    tree, boundary, inside, gap_splits, balance_splits, curvature_splits = _build_tree(
+        P, seg, target, field_, int(min_level), max_level, cdt, area_bound, turn)
     times["tree"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -964,22 +1026,38 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     times["templates"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    steiner = _gap_points(tree, P, seg, leaf, template, inside | boundary, ukeys, lc, cdt)
-    times["gap points"] = time.perf_counter() - t0
+    from . import quadtree_boundary as qb
+
+    cut, whole_fallback = None, False
+    cut_leaves = np.flatnonzero(leaf & ~template & (inside | boundary))
+    try:
+        cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH,
+                           np.flatnonzero(turn >= np.radians(CURVE_ANGLE)))
+    except qb.ClipFailed:
+        whole_fallback = True
+    times["boundary cells"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    nt_nodes = len(ukeys)
-    okeys = _outer_edges(tree.lev, tree.ix, tree.iy, tree.child, tk, tv, cells, template, lc)
-    oe = np.searchsorted(ukeys, okeys)  # template node indices (every key is a template node)
-    bn, local = np.unique(oe, return_inverse=True)
-    local = local.reshape(-1, 2)
-    gap_dom = PlanarDomain(np.vstack([P, txy[bn], steiner]), np.vstack([dom.segments, n0 + local]),
-                           np.concatenate([dom.segment_markers, np.zeros(len(local), np.int32)]),
-                           dom.holes, None)
-    g = triangulate_domain(gap_dom)
+    if cut is not None:
+        bdom, gap_dom, g, tidx = cut.boundary, cut.pslg, cut.cdt, cut.tidx
+        steiner = np.zeros((0, 2))
+    else:  # the old gap: the CDT of the templates' outline and the boundary, with the clear corners as points
+        steiner = _gap_points(tree, P, seg, leaf, template, inside | boundary, ukeys, lc, cdt)
+        okeys = _outer_edges(tree.lev, tree.ix, tree.iy, tree.child, tk, tv, cells, template, lc)
+        oe = np.searchsorted(ukeys, okeys)  # template node indices (every key is a template node)
+        bn, local = np.unique(oe, return_inverse=True)
+        local = local.reshape(-1, 2)
+        bdom = dom
+        gap_dom = PlanarDomain(np.vstack([P, txy[bn], steiner]), np.vstack([dom.segments, n0 + local]),
+                               np.concatenate([dom.segment_markers, np.zeros(len(local), np.int32)]),
+                               dom.holes, None)
+        g = triangulate_domain(gap_dom)
+        tidx = np.concatenate([bn, np.full(len(steiner), -1, dtype=np.int64)])
     if g.npts != len(gap_dom.points) or (g.dup >= 0).any():
         raise MeshError("Internal error: the template cells met the boundary in the gap triangulation; "
                         "please report the domain that caused it.")
+    nb = len(bdom.points)
+    nt_nodes = len(ukeys)
     ng = len(gap_dom.points)
     T = g.tri[:3 * g.nt].reshape(-1, 3)
     status = np.zeros(len(g.tri) // 3, dtype=np.int8)
@@ -988,7 +1066,7 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     in_template = np.zeros(len(alive), dtype=bool)
     if len(cells):
         in_template = template[_leaf_at(tree.X0, tree.Y0, tree.S, tree.child, cen)]
-    status[alive[~in_template]] = 1  # the gap's triangles; those in template cells give way to the templates
+    status[alive[~in_template]] = 1  # the cut cells' triangles; those in template cells give way to the templates
     xy, tri, nt, added = g.xy[:g.npts], g.tri, g.nt, 0
     if GAP_ANGLE > 0:
         xy, tri, _, _, _, npts, nt, status, added = _refine_gap(
@@ -1001,11 +1079,13 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     back = np.concatenate([g.order[:ng], np.arange(ng, len(xy))])
     G = back[G]
     new = xy[ng:]
-    remap = np.concatenate([np.arange(n0), n0 + bn, n0 + nt_nodes + np.arange(len(steiner)),
-                            n0 + nt_nodes + len(steiner) + np.arange(len(new))])
+    other = tidx < 0
+    extra = np.where(other, nb + nt_nodes + np.cumsum(other) - 1, nb + tidx)
+    n_other = int(np.count_nonzero(other))
+    remap = np.concatenate([np.arange(nb), extra, nb + nt_nodes + n_other + np.arange(len(new))])
     G = remap[G]
-    points = np.vstack([P, txy, steiner, new])
-    triangles = np.vstack([G, n0 + tt]).astype(np.int64)
+    points = np.vstack([bdom.points, txy, gap_dom.points[nb:][other], new])
+    triangles = np.vstack([G, nb + tt]).astype(np.int64)
     is_template = np.concatenate([np.zeros(len(G), bool), np.ones(len(tt), bool)])
     is_fan = np.concatenate([np.zeros(len(G), bool), fan])
     times["gap"] = time.perf_counter() - t0
@@ -1017,10 +1097,18 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
         exterior=int(np.count_nonzero(leaf & ~boundary & ~inside)), template_cells=len(cells),
         balance_splits=int(balance_splits), gap_splits=int(gap_splits), boundary_points=int(n0),
         template_triangles=len(tt), gap_triangles=len(G), gap_steiner=len(steiner), gap_refined=int(added),
-        times=times)
+        times=times, curvature_splits=int(curvature_splits), whole_fallback=whole_fallback)
+    if cut is not None:
+        report.cut_cells, report.snapped, report.crossings = cut.cells, cut.snapped, cut.crossings
+        report.merged_points, report.new_boundary_points = cut.merged_points, cut.new_points
+        report.dropped_nodes, report.merged_cells, report.fallback_cells = (cut.dropped_nodes, cut.merged_cells,
+                                                                            cut.fallback_cells)
+        report.unsplit_cells = cut.unsplit_cells
+    else:
+        report.fallback_cells = len(cut_leaves)
     if len(tt):
-        report.template_min_angle = float(_angles(points, n0 + tt).min())
-    return _Result(dom, points, triangles, is_template, tree, report, cells, is_fan)
+        report.template_min_angle = float(_angles(points, nb + tt).min())
+    return _Result(bdom, points, triangles, is_template, tree, report, cells, is_fan, cut)
 
 
 def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) -> np.ndarray:
@@ -1053,6 +1141,27 @@ def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) 
     if len(Q):
         Q = Q[_locate_all(cdt.xy[:cdt.npts], cdt.tri, cdt.half, cdt.alive, cdt.region, Q)[0]]
     return Q
+
+
+def _turning(P, segments) -> np.ndarray:
+    """The boundary's turning angle at each point (radians, 0 to pi): pi minus the angle between its two
+    segments where exactly two meet, 0 elsewhere (junctions and ends are features of their own)."""
+    n = len(P)
+    segs = segments[segments[:, 0] != segments[:, 1]]
+    deg = np.bincount(segs.ravel(), minlength=n)
+    out = np.zeros(n)
+    ends = np.concatenate([segs, segs[:, ::-1]])  # (vertex, other end) for both directions
+    two = deg[ends[:, 0]] == 2
+    ends = ends[two]
+    if not len(ends):
+        return out
+    o = np.argsort(ends[:, 0], kind="stable")
+    ends = ends[o]
+    v, w1, w2 = ends[0::2, 0], ends[0::2, 1], ends[1::2, 1]
+    d1, d2 = P[w1] - P[v], P[w2] - P[v]
+    cos = (d1 * d2).sum(axis=1) / np.maximum(np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1), 1e-300)
+    out[v] = np.pi - np.arccos(np.clip(cos, -1.0, 1.0))
+    return out
 
 
 def _angles(P, T) -> np.ndarray:
