@@ -131,11 +131,12 @@ def edge_neighbour_levels(tree):
 # -- every shape: valid, exact, conforming ----------------------------------------------------------
 
 
+@pytest.mark.parametrize("mode", ["gap", "clip"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_shapes_mesh_validly_with_exact_area(name):
+def test_shapes_mesh_validly_with_exact_area(name, mode):
     outer, holes, h = CASES[name]
     d = PlanarDomain.from_loops([outer] + holes)
-    m, r = quadtree(d, size=h)
+    m, r = quadtree(d, size=h, boundary_cells=mode)
     check_mesh(d, m, [outer], holes)
     assert r.template_cells > 0 and r.template_min_angle >= 45.0 - 1e-9
     assert r.interior + r.boundary + r.exterior == sum(r.cells_per_level)
@@ -497,12 +498,13 @@ def polygons_with_holes(draw):
     return outer, holes, h, keep
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.parametrize("mode", ["gap", "clip"])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(polygons_with_holes())
-def test_hypothesis_star_polygons_with_holes(case):
+def test_hypothesis_star_polygons_with_holes(mode, case):
     outer, holes, h, keep = case
     d = PlanarDomain.from_loops([outer] + holes)
-    m, r = quadtree(d, size=h, keep_boundary=keep)
+    m, r = quadtree(d, size=h, keep_boundary=keep, boundary_cells=mode)
     check_mesh(d, m, [outer], holes)
     assert r.template_min_angle >= 45.0 - 1e-9 or r.template_cells == 0
     # with the segments as given, a long segment next to small cells makes thin triangles: only > 0 then
@@ -567,7 +569,7 @@ def test_boundary_cells_are_clipped_and_conforming(name, keep):
 
     outer, holes, h = {**CASES, **CUT_CASES}[name]
     d = PlanarDomain.from_loops([outer] + holes)
-    res = qt._mesh_arrays(d, method_field(d, h, None, None, "quadtree"), keep, None)
+    res = qt._mesh_arrays(d, method_field(d, h, None, None, "quadtree"), keep, None, clip=True)
     r = res.report
     assert res.cut is not None and not r.whole_fallback
     idx = cut_points_on_lines(res)
@@ -588,7 +590,7 @@ def test_boundary_cells_are_clipped_and_conforming(name, keep):
         assert r.unsplit_cells == 0
     assert r.snapped > 0 and r.cut_cells > 0
     assert r.fallback_cells <= max(8, 0.15 * r.cut_cells), f"{r.fallback_cells} of {r.cut_cells} cells fell back"
-    m, r2 = quadtree(d, size=h, keep_boundary=keep)
+    m, r2 = quadtree(d, size=h, keep_boundary=keep, boundary_cells="clip")
     check_mesh(d, m, [outer], holes)
     assert r2.template_min_angle >= 45.0 - 1e-9 or r2.template_cells == 0
     if not keep:
@@ -602,7 +604,7 @@ def test_snapping_moves_lattice_nodes_onto_the_boundary():
 
     outer, holes, h = CASES["plate"]
     d = PlanarDomain.from_loops([outer] + holes)
-    res = qt._mesh_arrays(d, Uniform(h), False, None)
+    res = qt._mesh_arrays(d, Uniform(h), False, None, clip=True)
     cut = res.cut
     nb = len(res.domain.points)
     assert cut.snapped > 0 and cut.new_points > 0 and cut.merged_points > 0 and cut.crossings > 0
@@ -616,13 +618,14 @@ def test_snapping_moves_lattice_nodes_onto_the_boundary():
     assert dist.min() >= qb.SNAP * side / 2 * (1 - 1e-9)
 
 
+@pytest.mark.parametrize("mode", ["gap", "clip"])
 @pytest.mark.parametrize("scale, shift", [(1e-6, 0.0), (1e5, 3e5)])
-def test_tiny_and_huge_coordinates(scale, shift):
+def test_tiny_and_huge_coordinates(scale, shift, mode):
     outer, holes, h = CASES["square with holes"]
     outer = outer * scale + shift
     holes = [hh * scale + shift for hh in holes]
     d = PlanarDomain.from_loops([outer] + holes)
-    m, r = quadtree(d, size=h * scale)
+    m, r = quadtree(d, size=h * scale, boundary_cells=mode)
     check_mesh(d, m, [outer], holes)
     assert not r.whole_fallback and r.smallest_angle > 15.0
 
@@ -648,7 +651,18 @@ def test_whole_gap_fallback_still_meshes(monkeypatch):
     monkeypatch.setattr(qb, "cut_cells", fail)
     outer, holes, h = CASES["plate"]
     d = PlanarDomain.from_loops([outer] + holes)
-    m, r = quadtree(d, size=h)
+    m, r = quadtree(d, size=h, boundary_cells="clip")
     check_mesh(d, m, [outer], holes)
     assert r.whole_fallback and r.gap_steiner > 0 and r.fallback_cells > 0
     assert "could not be clipped" in " ".join(r.summary())
+
+
+
+def test_boundary_cells_setting_is_checked_and_the_report_names_the_treatment():
+    d = PlanarDomain.from_loops([square()])
+    with pytest.raises(MeshError):
+        quadtree(d, size=0.1, boundary_cells="cut")
+    _, gap = quadtree(d, size=0.1)
+    _, clip = quadtree(d, size=0.1, boundary_cells="clip")
+    assert gap.cut_cells == 0 and "meshed as one" in " ".join(gap.summary())
+    assert clip.cut_cells > 0 and "boundary cells clipped" in " ".join(clip.summary())

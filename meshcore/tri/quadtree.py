@@ -132,11 +132,13 @@ _JIT = {"cache": True, "nogil": True}
 
 SQ2 = float(np.sqrt(2.0))
 NEAR = 0.5  # template cells keep this many of their sides (max norm) away from the boundary
+BOUNDARY_CELLS = "gap"  # boundary cells: "gap" (one CDT of the gap, the default) or "clip" (cut cell by cell)
 GAP_ANGLE = 30.0  # the gap's triangles below this smallest angle get their circumcentre (0: none)
 CLEAR = 0.75  # gap corners kept as nodes are this many sides of their smallest leaf away from the boundary
 TOUCH = 1e-9  # relative slack of the box / segment test for boundary cells (conservative)
 LEVELS = 27  # deepest level: keys hold (level, i, j) in 5 + 29 + 29 bits, nodes one level finer
 GAP_LEVELS = 8  # default max_level: the level of the smallest target plus this many, for narrow gaps
+POLISH_BELOW = 46.0  # degrees: after smoothing, the worst triangles under this get their stars polished
 SMOOTH_SWEEPS = 5  # constrained Laplacian sweeps over the gap and fan templates (see _smooth)
 OPTIMIZE_SWEEPS = 3  # then max-min (Freitag and Ollivier-Gooch) sweeps over the gap's free nodes
 PAD = 1.0 / 64.0  # root square padding, so no boundary lies on the root's edges
@@ -772,6 +774,8 @@ class QuadtreeReport:
                 f"smallest angle {self.smallest_angle:.1f} degrees, mean radius ratio {self.mean_radius_ratio:.3f}.")
         if self.whole_fallback:
             cut = "The boundary cells could not be clipped; the gap to the boundary was meshed as one."
+        elif not self.cut_cells:
+            cut = "The gap between the template cells and the boundary was meshed as one (constrained Delaunay)."
         else:
             cut = (f"{self.cut_cells:,} boundary cells clipped ({self.snapped:,} nodes snapped onto the boundary, "
                    f"{self.crossings:,} crossings, {self.merged_points:,} merged, {self.new_boundary_points:,} "
@@ -965,7 +969,7 @@ def _build_tree(P, seg, target, field_, min_level, max_level, cdt, area_bound, t
 
 
 def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, min_level: int = 0,
-                 max_area=None) -> _Result:
+                 max_area=None, clip: bool = False) -> _Result:
     """Phases 1-6 (see the module docstring): the raw arrays of a quadtree mesh, before smoothing."""
     times = {}
     t0 = time.perf_counter()
@@ -1029,12 +1033,13 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
     from . import quadtree_boundary as qb
 
     cut, whole_fallback = None, False
-    cut_leaves = np.flatnonzero(leaf & ~template & (inside | boundary))
-    try:
-        cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH,
-                           np.flatnonzero(turn >= np.radians(CURVE_ANGLE)))
-    except qb.ClipFailed:
-        whole_fallback = True
+    if clip:
+        cut_leaves = np.flatnonzero(leaf & ~template & (inside | boundary))
+        try:
+            cut = qb.cut_cells(tree, dom, seg, cut_leaves, ukeys, lc, cdt, keep_boundary, TOUCH,
+                               np.flatnonzero(turn >= np.radians(CURVE_ANGLE)))
+        except qb.ClipFailed:
+            whole_fallback = True
     times["boundary cells"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -1104,7 +1109,7 @@ def _mesh_arrays(domain: PlanarDomain, field_, keep_boundary: bool, max_level, m
         report.dropped_nodes, report.merged_cells, report.fallback_cells = (cut.dropped_nodes, cut.merged_cells,
                                                                             cut.fallback_cells)
         report.unsplit_cells = cut.unsplit_cells
-    else:
+    elif whole_fallback:
         report.fallback_cells = len(cut_leaves)
     if len(tt):
         report.template_min_angle = float(_angles(points, nb + tt).min())
@@ -1177,7 +1182,7 @@ def _angles(P, T) -> np.ndarray:
 
 
 def quadtree(domain: PlanarDomain, size=None, min_angle=None, max_area=None, keep_boundary=False, smooth=True,
-             max_level=None, min_level=0, progress=None):
+             max_level=None, min_level=0, progress=None, boundary_cells=BOUNDARY_CELLS):
     """A quadtree mesh of ``domain`` and a ``QuadtreeReport``; see the module docstring.
 
     ``size``: as ``sizing.default_size`` (None: the local feature size; a
@@ -1192,8 +1197,14 @@ def quadtree(domain: PlanarDomain, size=None, min_angle=None, max_area=None, kee
     the deepest tree level (default: the level of the smallest boundary
     target plus ``GAP_LEVELS``); ``min_level``: every leaf at least this deep.
     ``progress``: a ``meshcore.progress.Progress`` told each phase (cancel stops there).
+    ``boundary_cells``: "gap" (the default: the gap between the template cells and the boundary meshed as
+    one by the constrained Delaunay kernels) or "clip" (the classic treatment: each boundary cell cut by the
+    boundary, its nodes snapped and filtered, its interior part triangulated; see step 6).  Measured on the
+    benchmark shapes "gap" gives smallest angles 2-3 degrees higher (docs/quadtree.md).
     Raises MeshError for an unusable domain or setting.
     """
+    if boundary_cells not in ("gap", "clip"):
+        raise MeshError(f"boundary_cells must be 'gap' or 'clip', not {boundary_cells!r}.")
     progress = progress or Progress()
     field_ = method_field(domain, size, min_angle, max_area, "quadtree")
     if not (isinstance(min_level, (int, np.integer)) and 0 <= min_level <= LEVELS - 1):
@@ -1201,7 +1212,8 @@ def quadtree(domain: PlanarDomain, size=None, min_angle=None, max_area=None, kee
     if max_level is not None and not isinstance(max_level, (int, np.integer)):
         raise MeshError(f"max_level must be a whole number, not {max_level!r}.")
     progress.update("tree and templates", 0.05)
-    res = _mesh_arrays(domain, field_, bool(keep_boundary), max_level, int(min_level), max_area)
+    res = _mesh_arrays(domain, field_, bool(keep_boundary), max_level, int(min_level), max_area,
+                       clip=boundary_cells == "clip")
     report = res.report
     progress.update("assemble", 0.6)
     t0 = time.perf_counter()
@@ -1212,6 +1224,13 @@ def quadtree(domain: PlanarDomain, size=None, min_angle=None, max_area=None, kee
         progress.update("smooth", 0.7)
         t0 = time.perf_counter()
         mesh = _smooth(mesh, res, sweeps)
+        # then the worst triangles' stars by max-min smoothing (optimize.polish); the domain's nodes stay
+        from ..optimize import polish
+
+        kept = np.zeros(len(res.points), dtype=bool)
+        kept[res.triangles.ravel()] = True
+        n_fixed = int(np.count_nonzero(kept[:len(res.domain.points)]))
+        mesh = polish(mesh, POLISH_BELOW, fixed=np.arange(n_fixed), slide=False)
         report.times["smooth"] = time.perf_counter() - t0
     _finish(mesh, report, min_angle)
     report.above_area = len(area_excess(mesh, domain, max_area))
