@@ -1,0 +1,406 @@
+"""Bowyer-Watson insertion into a living Delaunay tetrahedralisation, with faces that may be protected.
+
+    tz = Tetrahedralisation(points)          # the Delaunay tetrahedralisation of the first points
+    tz.insert(ids)                           # more points (rows of tz.P), each one Bowyer-Watson step
+    status, faces = tz.insert_protected(...) # refinement: a point whose cavity would cross a protected face
+                                             # is not inserted; the face is named instead
+
+The kernel is ``meshcore.tet.delaunay``'s (the same conflict test, ghosts on
+the hull, exact ``orient3d``/``insphere``), kept alive between calls so the
+recovery and refinement phases can insert point by point:
+
+- ``tet[4t + i]``, ``adj[4t + i] = 4u + j`` as in ``tet.delaunay``; the ghost
+  vertex is ``GHOST`` (a fixed index, so the point array can grow); dead
+  slots have ``tet[4t] = -1`` and sit on a free list;
+- ``cons[4t + i]``: the input facet the face opposite vertex i lies in, or -1
+  (kept through insertions: a face on the cavity's border keeps its mark);
+- ``region[t]``: the region label of tetrahedron t (new tetrahedra inherit the
+  cavity's in protected insertion, -9 "unknown" otherwise).
+
+Free insertion (``insert``) is plain Bowyer-Watson: the result stays the
+Delaunay tetrahedralisation of all points.  Protected insertion grows the
+cavity from a given tetrahedron that conflicts with the point (its own
+circumcentre, in refinement) and refuses the point when a face marked in
+``cons`` would end inside the cavity (both sides in conflict): that face's
+subfacet is encroached (the point lies in the intersection of the two balls,
+which is inside the subfacet's equatorial ball), so no protected face is ever
+destroyed and every cavity stays within one region.  An accepted cavity is the
+whole Delaunay cavity, so the result is still Delaunay.
+"""
+
+import numpy as np
+from numba import njit
+
+from ..brio import brio_order_3d
+from ..errors import MeshError
+from .delaunay import FACE, MAX_COORDINATE, _beyond, _conflict, _ghost_slot, _tetrahedralise
+
+GHOST = 1 << 30
+UNKNOWN = -9
+
+# statuses of one insertion
+INSERTED = 0
+DUPLICATE = 1
+ENCROACHED = 2
+FULL = 4
+LOST = 5
+TOO_BIG = 6
+
+_JIT = dict(cache=True, nogil=True)
+_WORK = 1 << 16
+
+
+@njit(**_JIT)
+def _insert_point(P, p, hint, protect, tet, adj, cons, region, ctr, free, mark, cavity, bface, fverts, newt,
+                  hkey, hval, hused, face, inf, out_face):
+    """Insert point p.  protect: grow from tetrahedron ``hint`` (which must conflict) and refuse on a marked face;
+    else locate p by a visibility walk from ``hint`` (or the last tetrahedron made).  Returns the status;
+    ``out_face`` gets the refusing face's three vertices and its mark, or the duplicate vertex."""
+    nt = ctr[0]
+    start = -1
+    if protect:
+        start = hint
+    else:
+        t = hint
+        if t < 0 or t >= nt or tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
+            t = ctr[3]
+            if t < 0 or t >= nt or tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
+                t = 0
+                while tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
+                    t += 1
+        rng = np.uint64(p) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(12345)
+        steps = 0
+        while True:
+            steps += 1
+            if steps > 4 * nt + 100:
+                return LOST
+            rng ^= rng << np.uint64(13)
+            rng ^= rng >> np.uint64(7)
+            rng ^= rng << np.uint64(17)
+            r = np.int64(rng & np.uint64(3))
+            moved = False
+            for s in range(4):
+                i = (r + s) & 3
+                u, v, w = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+                if _beyond(P, u, v, w, p) > 0.0:
+                    nb = adj[4 * t + i] >> 2
+                    if _ghost_slot(tet, nb, inf) >= 0:
+                        start = nb
+                    else:
+                        t = nb
+                        moved = True
+                    break
+            if start >= 0 or not moved:
+                break
+        if start < 0:
+            start = t
+            for i in range(4):
+                q = tet[4 * t + i]
+                if P[q, 0] == P[p, 0] and P[q, 1] == P[p, 1] and P[q, 2] == P[p, 2]:
+                    out_face[0] = q
+                    return DUPLICATE
+    # -- cavity
+    stamp = ctr[2] + 1
+    ctr[2] = stamp
+    cavity[0] = start
+    mark[start] = stamp
+    nc = 1
+    nb_ = 0
+    top = 0
+    while top < nc:
+        t = cavity[top]
+        top += 1
+        for i in range(4):
+            e = 4 * t + i
+            u = adj[e] >> 2
+            if mark[u] == stamp:
+                if protect and cons[e] >= 0:
+                    out_face[0] = tet[4 * t + face[i, 0]]
+                    out_face[1] = tet[4 * t + face[i, 1]]
+                    out_face[2] = tet[4 * t + face[i, 2]]
+                    out_face[3] = cons[e]
+                    return ENCROACHED
+                continue
+            if _conflict(P, tet, adj, u, p, inf, face):
+                if protect and cons[e] >= 0:
+                    out_face[0] = tet[4 * t + face[i, 0]]
+                    out_face[1] = tet[4 * t + face[i, 1]]
+                    out_face[2] = tet[4 * t + face[i, 2]]
+                    out_face[3] = cons[e]
+                    return ENCROACHED
+                if nc >= cavity.shape[0]:
+                    return TOO_BIG
+                mark[u] = stamp
+                cavity[nc] = u
+                nc += 1
+            else:
+                if nb_ >= bface.shape[0]:
+                    return TOO_BIG
+                bface[nb_] = e
+                nb_ += 1
+    if 4 * (nt + nb_ + 1) > tet.shape[0] or 4 * nb_ > hkey.shape[0]:
+        return FULL
+    # -- fill: one tetrahedron (p, a, b, c) per border face (a, b, c); border faces read before slots are reused
+    for j in range(nb_):
+        f = bface[j]
+        t, i = f >> 2, f & 3
+        fverts[j, 0] = tet[4 * t + face[i, 0]]
+        fverts[j, 1] = tet[4 * t + face[i, 1]]
+        fverts[j, 2] = tet[4 * t + face[i, 2]]
+        fverts[j, 3] = adj[f]
+        fverts[j, 4] = cons[f]
+    reg = region[start] if protect else -9
+    nfree = ctr[1]
+    for j in range(nc):
+        free[nfree] = cavity[j]
+        nfree += 1
+    for j in range(nb_):
+        fa, fb, fc, outer = fverts[j, 0], fverts[j, 1], fverts[j, 2], fverts[j, 3]
+        if nfree > 0:
+            nfree -= 1
+            s = free[nfree]
+        else:
+            s = nt
+            nt += 1
+        newt[j] = s
+        tet[4 * s], tet[4 * s + 1], tet[4 * s + 2], tet[4 * s + 3] = p, fa, fb, fc
+        adj[4 * s] = outer
+        adj[outer] = 4 * s
+        cons[4 * s] = fverts[j, 4]
+        cons[4 * s + 1] = -1
+        cons[4 * s + 2] = -1
+        cons[4 * s + 3] = -1
+        region[s] = reg if _ghost_slot(tet, s, inf) < 0 else 0
+    hmask = hkey.shape[0] - 1
+    nused = 0
+    for j in range(nb_):
+        s = newt[j]
+        for i in range(1, 4):
+            x, y = tet[4 * s + face[i, 1]], tet[4 * s + face[i, 2]]
+            want = np.int64(y) * np.int64(inf + 1) + np.int64(x)
+            h = (want * np.int64(0x9E3779B1)) & hmask
+            while hkey[h] != -1 and hkey[h] != want:
+                h = (h + 1) & hmask
+            if hkey[h] == want:
+                o = hval[h]
+                adj[4 * s + i] = o
+                adj[o] = 4 * s + i
+                hkey[h] = -2
+            else:
+                key = np.int64(x) * np.int64(inf + 1) + np.int64(y)
+                h = (key * np.int64(0x9E3779B1)) & hmask
+                while hkey[h] >= 0:
+                    h = (h + 1) & hmask
+                hkey[h] = key
+                hval[h] = 4 * s + i
+                hused[nused] = h
+                nused += 1
+    for j in range(nused):
+        hkey[hused[j]] = -1
+    for j in range(nfree):
+        tet[4 * free[j]] = -1
+    for j in range(nb_):
+        if _ghost_slot(tet, newt[j], inf) < 0:
+            ctr[3] = newt[j]
+    ctr[0] = nt
+    ctr[1] = nfree
+    return INSERTED
+
+
+@njit(**_JIT)
+def _workspace():
+    return (np.empty(_WORK, dtype=np.int64), np.empty(2 * _WORK, dtype=np.int64),
+            np.empty((2 * _WORK, 5), dtype=np.int64), np.empty(2 * _WORK, dtype=np.int64),
+            np.full(8 * _WORK, -1, dtype=np.int64), np.empty(8 * _WORK, dtype=np.int64),
+            np.empty(8 * _WORK, dtype=np.int64))
+
+
+@njit(**_JIT)
+def _insert_many(P, ids, hints, tet, adj, cons, region, ctr, free, mark, face, inf, status, out):
+    """Free insertion of the points ``ids`` in order; stops at the first FULL (returns how many were done)."""
+    cavity, bface, fverts, newt, hkey, hval, hused = _workspace()
+    of = np.empty(4, dtype=np.int64)
+    for k in range(ids.shape[0]):
+        s = _insert_point(P, ids[k], hints[k], False, tet, adj, cons, region, ctr, free, mark, cavity, bface,
+                          fverts, newt, hkey, hval, hused, face, inf, of)
+        if s == FULL:
+            return k
+        status[k] = s
+        out[k, :] = of
+    return ids.shape[0]
+
+
+@njit(**_JIT)
+def _circumcentre(P, a, b, c, d):
+    """The circumcentre of tetrahedron (a, b, c, d), in floating point (relative to a)."""
+    bx, by, bz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    cx, cy, cz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
+    dx, dy, dz = P[d, 0] - P[a, 0], P[d, 1] - P[a, 1], P[d, 2] - P[a, 2]
+    lb, lc, ld = bx * bx + by * by + bz * bz, cx * cx + cy * cy + cz * cz, dx * dx + dy * dy + dz * dz
+    # c x d, d x b, b x c
+    cdx, cdy, cdz = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
+    dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
+    bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+    det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
+    ox = (lb * cdx + lc * dbx + ld * bcx) / det
+    oy = (lb * cdy + lc * dby + ld * bcy) / det
+    oz = (lb * cdz + lc * dbz + ld * bcz) / det
+    return P[a, 0] + ox, P[a, 1] + oy, P[a, 2] + oz
+
+
+@njit(**_JIT)
+def _insert_centres(P, npts, cand, tet, adj, cons, region, ctr, free, mark, face, inf, enc):
+    """Protected insertion of the circumcentres of the candidate tetrahedra cand (k, 5: slot, four vertices),
+    skipping those that died or changed.  Returns (points now, inserted, encroached count, stopped early);
+    ``enc`` gets each refusing face (three vertices and its facet)."""
+    cavity, bface, fverts, newt, hkey, hval, hused = _workspace()
+    of = np.empty(4, dtype=np.int64)
+    ne = 0
+    done = 0
+    for k in range(cand.shape[0]):
+        t = cand[k, 0]
+        if tet[4 * t] != cand[k, 1] or tet[4 * t + 1] != cand[k, 2] or tet[4 * t + 2] != cand[k, 3] \
+                or tet[4 * t + 3] != cand[k, 4] or region[t] <= 0:
+            continue
+        if npts >= P.shape[0]:
+            return npts, done, ne, True
+        x, y, z = _circumcentre(P, cand[k, 1], cand[k, 2], cand[k, 3], cand[k, 4])
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            continue
+        P[npts, 0], P[npts, 1], P[npts, 2] = x, y, z
+        if not _conflict(P, tet, adj, t, npts, inf, face):
+            continue
+        s = _insert_point(P, npts, t, True, tet, adj, cons, region, ctr, free, mark, cavity, bface, fverts,
+                          newt, hkey, hval, hused, face, inf, of)
+        if s == FULL:
+            return npts, done, ne, True
+        if s == INSERTED:
+            npts += 1
+            done += 1
+        elif s == ENCROACHED:
+            if ne < enc.shape[0]:
+                enc[ne, :] = of
+                ne += 1
+    return npts, done, ne, False
+
+
+class Tetrahedralisation:
+    """A Delaunay tetrahedralisation kept alive for insertion; see the module docstring.
+
+    ``P`` holds the points (rows up to ``n`` are used; more rows are room to grow), the flat arrays hold the
+    tetrahedra; ``tetrahedra()`` returns the live finite ones as an (m, 4) array with their slots.
+    """
+
+    def __init__(self, points, seed: int = 0, room: int = 0):
+        P = np.asarray(points, dtype=np.float64)
+        n = len(P)
+        if n < 4:
+            raise MeshError(f"A tetrahedralisation needs at least 4 points; there are {n}.")
+        if not np.isfinite(P).all() or np.abs(P).max() > MAX_COORDINATE:
+            raise MeshError(f"Coordinates must be finite and below {MAX_COORDINATE:.0e} in magnitude.")
+        Pk = np.vstack([P, np.zeros((1, 3))])
+        order = brio_order_3d(P, seed)
+        dup = np.full(n + 1, -1, dtype=np.int64)
+        tet, adj, nt, status = _tetrahedralise(Pk, order, dup, FACE, seed)
+        if status != 0:
+            raise MeshError("The points span no volume (fewer than four distinct, or all in one plane).")
+        self.duplicate_of = dup[:n]
+        tet = tet[: 4 * nt].astype(np.int64)
+        tet[tet == n] = GHOST
+        self.inf = GHOST
+        cap = max(4 * nt * 2, 4096)
+        self.tet = np.full(cap, -1, dtype=np.int64)
+        self.tet[: 4 * nt] = tet
+        self.adj = np.zeros(cap, dtype=np.int64)
+        self.adj[: 4 * nt] = adj[: 4 * nt]
+        self.cons = np.full(cap, -1, dtype=np.int64)
+        self.region = np.full(cap // 4, UNKNOWN, dtype=np.int64)
+        self.mark = np.zeros(cap // 4, dtype=np.int64)
+        dead = np.flatnonzero(tet[0::4] < 0)
+        self.free = np.zeros(cap // 4, dtype=np.int64)
+        self.free[: len(dead)] = dead
+        self.ctr = np.array([nt, len(dead), 0, 0, 0, 0, 0, 0], dtype=np.int64)
+        self.P = np.zeros((max(n + room, 2 * n), 3))
+        self.P[:n] = P
+        self.n = n
+
+    # -- room ------------------------------------------------------------------------------
+    def reserve_points(self, k: int) -> None:
+        if self.n + k > len(self.P):
+            Q = np.zeros((max(self.n + k, 2 * len(self.P)), 3))
+            Q[: self.n] = self.P[: self.n]
+            self.P = Q
+
+    def _grow_tets(self) -> None:
+        cap = 2 * len(self.tet)
+        for name, fill in (("tet", -1), ("adj", 0), ("cons", -1)):
+            a = getattr(self, name)
+            b = np.full(cap, fill, dtype=np.int64)
+            b[: len(a)] = a
+            setattr(self, name, b)
+        for name, fill in (("region", UNKNOWN), ("mark", 0), ("free", 0)):
+            a = getattr(self, name)
+            b = np.full(cap // 4, fill, dtype=np.int64)
+            b[: len(a)] = a
+            setattr(self, name, b)
+
+    def add_points(self, X) -> np.ndarray:
+        """Append coordinates (k, 3) to P (not inserted yet); returns their ids."""
+        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        self.reserve_points(len(X))
+        ids = np.arange(self.n, self.n + len(X))
+        self.P[ids] = X
+        self.n += len(X)
+        return ids
+
+    # -- insertion -------------------------------------------------------------------------
+    def insert(self, ids, seed: int = 0):
+        """Free Bowyer-Watson insertion of points ``ids`` (already in P), in BRIO order.  Returns (status,
+        duplicate-of) per point in the given order (status INSERTED or DUPLICATE)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        status = np.zeros(len(ids), dtype=np.int64)
+        out = np.full((len(ids), 4), -1, dtype=np.int64)
+        if not len(ids):
+            return status, out[:, 0]
+        order = brio_order_3d(self.P[ids], seed) if len(ids) > 1 else np.zeros(1, dtype=np.int64)
+        todo = ids[order]
+        hints = np.full(len(todo), -1, dtype=np.int64)
+        st = np.zeros(len(todo), dtype=np.int64)
+        ot = np.full((len(todo), 4), -1, dtype=np.int64)
+        k = 0
+        while k < len(todo):
+            done = _insert_many(self.P, todo[k:], hints[k:], self.tet, self.adj, self.cons, self.region, self.ctr,
+                                self.free, self.mark, FACE, self.inf, st[k:], ot[k:])
+            k += done
+            if k < len(todo):
+                self._grow_tets()
+        if ((st == LOST) | (st == TOO_BIG)).any():
+            raise MeshError("Internal error: a point could not be located in the tetrahedralisation.")
+        status[order] = st
+        out[order] = ot
+        return status, out[:, 0]
+
+    def insert_centres(self, cand):
+        """Protected insertion of the circumcentres of tetrahedra cand (k, 5): (inserted, refusing faces (j, 4))."""
+        cand = np.ascontiguousarray(cand, dtype=np.int64)
+        enc = np.empty((len(cand), 4), dtype=np.int64)
+        self.reserve_points(len(cand) + 1)
+        while 4 * (self.ctr[0] + 40 * len(cand) + 1024) > len(self.tet):
+            self._grow_tets()
+        npts, done, ne, stopped = _insert_centres(self.P, self.n, cand, self.tet, self.adj, self.cons,
+                                                  self.region, self.ctr, self.free, self.mark, FACE, self.inf, enc)
+        self.n = npts  # a stop for room leaves the rest of the candidates to the next round
+        if stopped:
+            self._grow_tets()
+        return done, enc[:ne].copy()
+
+    # -- reading ---------------------------------------------------------------------------
+    def slots(self) -> np.ndarray:
+        """Slots of the live finite tetrahedra."""
+        nt = self.ctr[0]
+        T = self.tet[: 4 * nt].reshape(nt, 4)
+        return np.flatnonzero((T[:, 0] >= 0) & (T != self.inf).all(axis=1))
+
+    def tetrahedra(self):
+        s = self.slots()
+        return self.tet.reshape(-1, 4)[s], s

@@ -1,0 +1,534 @@
+"""Boundary recovery: the Delaunay tetrahedralisation of a closed surface's vertices, made to conform to it.
+
+    conf = Conforming(surface_mesh)    # checks the surface (tet.surface.closed_surface), tetrahedralises it
+    conf.recover()                     # Steiner points on the surface until every input triangle is faces
+    conf.classify()                    # regions: outside 0, cavities -1, material the shell's region id
+
+Method (conforming Delaunay recovery, after Shewchuk's and Si's): the
+tetrahedralisation stays the Delaunay tetrahedralisation of all its points;
+points are added on the surface until every input edge and triangle is a
+union of its edges and faces.
+
+- subsegments: each input edge is cut by the Steiner points on it.  A
+  subsegment that is no edge of the mesh is split: at its midpoint, or, when
+  exactly one end is an input vertex, at the power-of-two distance from that
+  vertex nearest the midpoint (Shewchuk's concentric shells, so splits near a
+  small input angle do not chase each other down).  A split point is the
+  input edge's own a + t (b - a).
+- subfacets: each input triangle F is its own facet; its points are its
+  corners, the points on its edges and the points inserted inside it.  F is
+  recovered when the mesh faces made of F's points number 2 i + b - 2 (i
+  inside, b on its border): the count of any triangulation of those points,
+  and mesh faces never overlap.  Otherwise the triangles of the planar
+  Delaunay triangulation of F's points that are no mesh face are missing: the
+  circumcentre of each is inserted, unless it lies in the diametral ball of a
+  subsegment of F (then that subsegment is split) or outside F (then the
+  subsegment nearest it is split).
+- a face is "in F" by its vertices' labels, not by floating-point
+  coplanarity: every vertex is a corner of F, on an edge of F or inside F, and
+  not all three lie on one edge of F.
+
+Every split makes the pieces smaller; rounds are capped (``MAX_ROUNDS``) and
+so are the Steiner points (``max_steiner``): past either the recovery stops
+with a MeshError saying so (very small input angles can make conforming
+recovery endless).
+
+Classification floods the tetrahedra from the ghosts (outside) without
+crossing a recovered face; every other component takes its region from one
+recovered face on its border (the one whose opposite vertex is farthest from
+the facet's plane by exact ``orient3d``): inside that face's shell it is the
+shell's region (``ClosedSurface.region_of_shell``, -1 for a cavity), outside
+it the region inside the shell's parent (0 without one).
+
+keep_surface (TetGen's -Y) is supported only when no Steiner point is needed on
+the surface: when the Delaunay tetrahedralisation of the vertices already has
+every input triangle as a face.  Otherwise a MeshError says how many are
+missing (constrained recovery with interior Steiner points only is not done).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..errors import MeshError
+from ..mesh import Mesh
+from ..predicates import orient3d
+from ..tri.delaunay import delaunay as delaunay_2d
+from .insertion import DUPLICATE, FACE, Tetrahedralisation
+from .surface import closed_surface, triangles_of
+
+MAX_ROUNDS = 200
+
+_JIT = dict(cache=True, nogil=True)
+
+VERTEX, ON_EDGE, IN_FACET = 0, 1, 2
+
+
+@njit(**_JIT)
+def _belongs(x, f, kind, ident, T, tri_e):
+    k = kind[x]
+    if k == 0:
+        return T[f, 0] == x or T[f, 1] == x or T[f, 2] == x
+    if k == 1:
+        e = ident[x]
+        return tri_e[f, 0] == e or tri_e[f, 1] == e or tri_e[f, 2] == e
+    return k == 2 and ident[x] == f
+
+
+@njit(**_JIT)
+def _on_edge(x, e, kind, ident, E):
+    k = kind[x]
+    if k == 0:
+        return E[e, 0] == x or E[e, 1] == x
+    return k == 1 and ident[x] == e
+
+
+@njit(**_JIT)
+def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
+    """The input triangle that face (u, v, w) lies in, by the labels of its vertices, or -1."""
+    k = kind[u]
+    if k < 0 or kind[v] < 0 or kind[w] < 0:
+        return -1
+    if k == 2:
+        lo, hi, src = 0, 1, 0
+    elif k == 1:
+        lo, hi, src = 0, 2, 1
+    else:
+        lo, hi, src = vt_start[u], vt_start[u + 1], 2
+    for j in range(lo, hi):
+        if src == 0:
+            f = ident[u]
+        elif src == 1:
+            f = edge_tri[ident[u], j]
+        else:
+            f = vt_items[j]
+        if not (_belongs(v, f, kind, ident, T, tri_e) and _belongs(w, f, kind, ident, T, tri_e)):
+            continue
+        flat = False
+        for s in range(3):
+            e = tri_e[f, s]
+            if _on_edge(u, e, kind, ident, E) and _on_edge(v, e, kind, ident, E) and _on_edge(w, e, kind, ident, E):
+                flat = True
+        if not flat:
+            return f
+    return -1
+
+
+@njit(**_JIT)
+def _mark(tet, adj, cons, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, face):
+    """cons[4t + i] = the facet of each face (or -1); returns the faces lying in facets, once each, as rows
+    (facet, a, b, c)."""
+    out = np.empty((1024, 4), dtype=np.int64)
+    k = 0
+    for t in range(nt):
+        if tet[4 * t] < 0:
+            continue
+        ghost = False
+        for i in range(4):
+            if tet[4 * t + i] == inf:
+                ghost = True
+        for i in range(4):
+            a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+            if a == inf or b == inf or c == inf:
+                cons[4 * t + i] = -1
+                continue
+            f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
+            cons[4 * t + i] = f
+            if f < 0 or ghost:
+                continue
+            u = adj[4 * t + i] >> 2
+            other_ghost = False
+            for j in range(4):
+                if tet[4 * u + j] == inf:
+                    other_ghost = True
+            if other_ghost or t < u:
+                if k >= out.shape[0]:
+                    o2 = np.empty((2 * out.shape[0], 4), dtype=np.int64)
+                    o2[:k] = out[:k]
+                    out = o2
+                out[k, 0], out[k, 1], out[k, 2], out[k, 3] = f, a, b, c
+                k += 1
+    return out[:k]
+
+
+@njit(**_JIT)
+def _flood(P, tet, adj, cons, nt, inf, T):
+    """Components of the tetrahedra through unmarked faces (0: the one holding the ghosts), and for each
+    component the marked border face best seen from it: (facet, orient3d of the facet's corners and the
+    component's vertex opposite the face)."""
+    comp = np.full(nt, -1, dtype=np.int64)
+    stack = np.empty(nt, dtype=np.int64)
+    top = 0
+    for t in range(nt):
+        if tet[4 * t] < 0:
+            continue
+        for i in range(4):
+            if tet[4 * t + i] == inf:
+                comp[t] = 0
+                stack[top] = t
+                top += 1
+                break
+    ncomp = 1
+    seed = 0
+    while True:
+        while top:
+            top -= 1
+            t = stack[top]
+            for i in range(4):
+                if cons[4 * t + i] >= 0:
+                    continue
+                u = adj[4 * t + i] >> 2
+                if comp[u] < 0:
+                    comp[u] = comp[t]
+                    stack[top] = u
+                    top += 1
+        while seed < nt and (tet[4 * seed] < 0 or comp[seed] >= 0):
+            seed += 1
+        if seed >= nt:
+            break
+        comp[seed] = ncomp
+        ncomp += 1
+        stack[0] = seed
+        top = 1
+    best_f = np.full(ncomp, -1, dtype=np.int64)
+    best_o = np.zeros(ncomp)
+    for t in range(nt):
+        if tet[4 * t] < 0 or comp[t] <= 0:
+            continue
+        for i in range(4):
+            f = cons[4 * t + i]
+            if f < 0:
+                continue
+            d = tet[4 * t + i]
+            a, b, c = T[f, 0], T[f, 1], T[f, 2]
+            o = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                         P[d, 0], P[d, 1], P[d, 2])
+            if abs(o) > abs(best_o[comp[t]]):
+                best_o[comp[t]] = o
+                best_f[comp[t]] = f
+    return comp, best_f, best_o
+
+
+def _circumcentre3(a, b, c):
+    """Circumcentres of triangles (k, 3) x 3 in space."""
+    u, v = b - a, c - a
+    w = np.cross(u, v)
+    ww = np.einsum("ij,ij->i", w, w)
+    x = (np.cross(w, u) * np.einsum("ij,ij->i", v, v)[:, None]
+         + np.cross(v, w) * np.einsum("ij,ij->i", u, u)[:, None]) / (2.0 * ww)[:, None]
+    return a + x
+
+
+class Conforming:
+    """A Delaunay tetrahedralisation of a closed surface's points with its boundary recovered; see the module
+    docstring.  Points 0..n0-1 of ``tz`` are the surface's (used) vertices."""
+
+    def __init__(self, surface_mesh: Mesh, keep_surface: bool = False, max_steiner: int | None = None,
+                 progress=None):
+        surf = closed_surface(surface_mesh)
+        if not surf.ok:
+            raise MeshError(surf.message())
+        self.surface = surf
+        self.keep_surface = keep_surface
+        T0 = surf.triangles
+        used = np.unique(T0)
+        renumber = np.full(len(surface_mesh.points), -1, dtype=np.int64)
+        renumber[used] = np.arange(len(used))
+        self.input_ids = used
+        self.T = np.ascontiguousarray(renumber[T0])
+        self.P0 = np.ascontiguousarray(surface_mesh.points[used], dtype=np.float64)
+        n0 = len(used)
+        self.n0 = n0
+        m = len(self.T)
+        # model face of each input triangle: the input's classification when it has one, else its shell
+        self.shell_of = np.zeros(m, dtype=np.int64)
+        for i, s in enumerate(surf.shells):
+            self.shell_of[s] = i
+        ent = _entities(surface_mesh)
+        self.entity = np.where(ent >= 0, ent, self.shell_of + 1).astype(np.int32)
+        # edges
+        e = np.concatenate([self.T[:, [0, 1]], self.T[:, [1, 2]], self.T[:, [2, 0]]])
+        key = np.sort(e, axis=1)
+        E, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.ravel()
+        self.E = np.ascontiguousarray(E)
+        self.tri_e = np.ascontiguousarray(inv.reshape(3, m).T)
+        owner = np.tile(np.arange(m), 3)
+        order = np.argsort(inv, kind="stable")
+        self.edge_tri = np.ascontiguousarray(owner[order].reshape(-1, 2))  # closed and manifold: two each
+        vt = np.argsort(self.T.ravel(), kind="stable")
+        self.vt_items = np.ascontiguousarray(vt // 3)
+        self.vt_start = np.concatenate([[0], np.cumsum(np.bincount(self.T.ravel(), minlength=n0))]).astype(np.int64)
+        self.edge_len = np.linalg.norm(self.P0[E[:, 1]] - self.P0[E[:, 0]], axis=1)
+        # labels of the points: kind and the input vertex, edge or facet
+        self.kind = np.zeros(n0, dtype=np.int64)
+        self.ident = np.arange(n0, dtype=np.int64)
+        # subsegments: ends, their input edge and parameters along it
+        ne = len(E)
+        self.su, self.sv = E[:, 0].copy(), E[:, 1].copy()
+        self.se = np.arange(ne, dtype=np.int64)
+        self.sa, self.sb = np.zeros(ne), np.ones(ne)
+        self.inside = [[] for _ in range(m)]
+        self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
+        self.steiner_surface = 0
+        self.progress = progress
+        self.tz = Tetrahedralisation(self.P0, room=4 * n0)
+        self.faces = None
+
+    # -- labels ------------------------------------------------------------------------------
+    def _label(self, ids, kind, ident):
+        n = self.tz.n
+        if len(self.kind) < n:
+            k = np.full(n, -1, dtype=np.int64)
+            k[: len(self.kind)] = self.kind
+            d = np.full(n, -1, dtype=np.int64)
+            d[: len(self.ident)] = self.ident
+            self.kind, self.ident = k, d
+        self.kind[ids] = kind
+        self.ident[ids] = ident
+
+    def mark(self):
+        """Marks every face lying in an input triangle; returns (facet, a, b, c) rows, once per face."""
+        tz = self.tz
+        self._label(np.zeros(0, dtype=np.int64), 0, 0)
+        self.faces = _mark(tz.tet, tz.adj, tz.cons, tz.ctr[0], tz.inf, self.kind, self.ident, self.T, self.tri_e,
+                           self.edge_tri, self.E, self.vt_start, self.vt_items, FACE)
+        return self.faces
+
+    # -- splitting ---------------------------------------------------------------------------
+    def _split_params(self, k):
+        """Where subsegments k split: parameters along their input edges."""
+        a, b = self.sa[k], self.sb[k]
+        L = self.edge_len[self.se[k]]
+        mid = 0.5 * (a + b)
+        length = (b - a) * L
+        from_a = (a == 0.0) & (b < 1.0)
+        from_b = (b == 1.0) & (a > 0.0)
+        shell = np.exp2(np.round(np.log2(np.maximum(length, 1e-300) / 2.0)))
+        shell = np.clip(shell, length / 3.0, 2.0 * length / 3.0)
+        t = np.where(from_a, a + shell / L, np.where(from_b, b - shell / L, mid))
+        return t
+
+    def split_subsegments(self, k):
+        """Split subsegments k (unique); returns the new points' ids (not inserted yet)."""
+        k = np.unique(np.asarray(k, dtype=np.int64))
+        if not len(k):
+            return np.zeros(0, dtype=np.int64)
+        t = self._split_params(k)
+        e = self.se[k]
+        X = self.P0[self.E[e, 0]] + t[:, None] * (self.P0[self.E[e, 1]] - self.P0[self.E[e, 0]])
+        ids = self.tz.add_points(X)
+        self._label(ids, ON_EDGE, e)
+        v_old, b_old = self.sv[k].copy(), self.sb[k].copy()
+        self.sv[k], self.sb[k] = ids, t
+        self.su = np.concatenate([self.su, ids])
+        self.sv = np.concatenate([self.sv, v_old])
+        self.se = np.concatenate([self.se, e])
+        self.sa = np.concatenate([self.sa, t])
+        self.sb = np.concatenate([self.sb, b_old])
+        return ids
+
+    def _subsegments_by_edge(self):
+        order = np.argsort(self.se, kind="stable")
+        start = np.concatenate([[0], np.cumsum(np.bincount(self.se, minlength=len(self.E)))])
+        return order, start
+
+    def facet_splits(self, facets, A, B, C):
+        """For triangles (A, B, C) lying in facets: the subsegments to split and the points to insert inside
+        facets (by Shewchuk's rule: the circumcentre, unless it encroaches a subsegment of the facet or falls
+        outside it).  Returns (subsegment ids, interior coordinates, their facets)."""
+        cc = _circumcentre3(A, B, C)
+        order, start = self._subsegments_by_edge()
+        segs, inner, inner_f = [], [], []
+        for j, f in enumerate(facets.tolist()):
+            ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
+            pu, pv = self.tz.P[self.su[ks]], self.tz.P[self.sv[ks]]
+            mid = 0.5 * (pu + pv)
+            r2 = 0.25 * np.einsum("ij,ij->i", pv - pu, pv - pu)
+            d2 = np.einsum("ij,ij->i", cc[j] - mid, cc[j] - mid)
+            hit = d2 < r2
+            if hit.any():
+                segs.append(ks[hit])
+                continue
+            a, b, c = self.P0[self.T[f]]
+            lam = _barycentric(a, b, c, cc[j])
+            if np.isfinite(lam).all() and lam.min() > 1e-9:
+                inner.append(cc[j])
+                inner_f.append(f)
+            else:
+                segs.append(ks[[int(np.argmin(d2 - r2))]])
+        segs = np.unique(np.concatenate(segs)) if segs else np.zeros(0, dtype=np.int64)
+        inner = np.array(inner).reshape(-1, 3)
+        inner_f = np.array(inner_f, dtype=np.int64)
+        if len(inner):
+            inner, first = np.unique(inner, axis=0, return_index=True)
+            inner_f = inner_f[first]
+        return segs, inner, inner_f
+
+    def add_inside(self, X, facets):
+        ids = self.tz.add_points(X)
+        self._label(ids, IN_FACET, facets)
+        for i, f in zip(ids.tolist(), facets.tolist()):
+            self.inside[f].append(i)
+        return ids
+
+    def insert(self, ids):
+        """Free insertion of new surface points; a point equal to an existing one is dropped from the labels."""
+        if self.keep_surface and len(ids):
+            raise MeshError("Internal error: a surface point was to be added in keep-surface mode.")
+        if not len(ids):
+            return
+        status, _ = self.tz.insert(ids)
+        self.steiner_surface += int(np.count_nonzero(status != DUPLICATE))
+        if (status == DUPLICATE).any():
+            raise MeshError("Internal error: a Steiner point fell on an existing point.")
+        if self.steiner_surface > self.max_steiner:
+            raise MeshError(f"Boundary recovery did not finish: it added more than {self.max_steiner:,} points on "
+                            "the surface (very small angles between input faces can make conforming recovery "
+                            "endless); coarsen or clean up the surface near its sharpest features.")
+
+    # -- recovery ----------------------------------------------------------------------------
+    def missing(self):
+        """(missing subsegments, incomplete facets) after marking."""
+        faces = self.mark()
+        tz = self.tz
+        T, _ = tz.tetrahedra()
+        n = np.int64(tz.n + 1)
+        ek = np.concatenate([np.minimum(T[:, a], T[:, b]) * n + np.maximum(T[:, a], T[:, b])
+                             for a, b in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))])
+        ek = np.unique(ek)
+        sk = np.minimum(self.su, self.sv) * n + np.maximum(self.su, self.sv)
+        miss_seg = np.flatnonzero(~np.isin(sk, ek))
+        m = len(self.T)
+        count = np.bincount(faces[:, 0], minlength=m)
+        b = np.bincount(self.se, minlength=len(self.E))[self.tri_e].sum(axis=1)
+        i = np.array([len(x) for x in self.inside])
+        want = 2 * i + b - 2
+        if (count > want).any():
+            raise MeshError("Internal error: more mesh faces lie in an input triangle than a triangulation has.")
+        return miss_seg, np.flatnonzero(count < want)
+
+    def _missing_triangles(self, facets):
+        """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face."""
+        faces = self.faces
+        have = {tuple(r) for r in np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1).tolist()}
+        order, start = self._subsegments_by_edge()
+        P = self.tz.P
+        out_f, out_t = [], []
+        for f in facets.tolist():
+            ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
+            ids = np.unique(np.concatenate([self.T[f], self.su[ks], self.sv[ks], np.array(self.inside[f], dtype=np.int64)]))
+            a, b, c = self.P0[self.T[f]]
+            u = b - a
+            u /= np.linalg.norm(u)
+            nrm = np.cross(b - a, c - a)
+            v = np.cross(nrm, u)
+            v /= np.linalg.norm(v)
+            X = P[ids] - a
+            tris = ids[delaunay_2d(np.column_stack([X @ u, X @ v]))]
+            for t in tris.tolist():
+                key = tuple(sorted(t))
+                if key in have:
+                    continue
+                if self._flat(t, f):
+                    continue
+                out_f.append(f)
+                out_t.append(t)
+        return np.array(out_f, dtype=np.int64), np.array(out_t, dtype=np.int64).reshape(-1, 3)
+
+    def _flat(self, t, f):
+        for e in self.tri_e[f]:
+            if all((self.kind[x] == 0 and x in self.E[e]) or (self.kind[x] == 1 and self.ident[x] == e) for x in t):
+                return True
+        return False
+
+    def recover(self):
+        """Add Steiner points on the surface until every subsegment is an edge and every facet is faces."""
+        for rnd in range(MAX_ROUNDS):
+            miss_seg, incomplete = self.missing()
+            if not len(miss_seg) and not len(incomplete):
+                return self
+            if self.keep_surface:
+                raise MeshError(f"The surface cannot be kept as it is: {len(miss_seg):,} input edges and "
+                                f"{len(incomplete):,} input triangles are not in the Delaunay tetrahedralisation "
+                                "of its vertices, and recovering them without surface Steiner points (TetGen's "
+                                "-Y) is not implemented; mesh without keep_surface.")
+            if self.progress is not None:
+                self.progress.update("boundary recovery", min(0.9, rnd / 50))
+            if len(miss_seg):
+                self.insert(self.split_subsegments(miss_seg))
+                continue
+            fs, tris = self._missing_triangles(incomplete)
+            if not len(fs):
+                raise MeshError("Internal error: an input triangle is incomplete but no triangle of it is missing.")
+            P = self.tz.P
+            segs, inner, inner_f = self.facet_splits(fs, P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]])
+            new = [self.split_subsegments(segs)]
+            if len(inner):
+                new.append(self.add_inside(inner, inner_f))
+            self.insert(np.concatenate(new))
+        raise MeshError(f"Boundary recovery did not finish in {MAX_ROUNDS} rounds of Steiner points.")
+
+    # -- classification ----------------------------------------------------------------------
+    def classify(self):
+        """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region."""
+        tz = self.tz
+        nt = tz.ctr[0]
+        comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T)
+        s = self.surface
+        shell = self.shell_of[np.maximum(best_f, 0)]
+        inside = np.where(s.volume[shell] > 0, best_o > 0, best_o < 0)
+        par = s.parent[shell]
+        outer = np.where(par >= 0, s.region_of_shell[np.maximum(par, 0)], 0)
+        label = np.where(inside, s.region_of_shell[shell], outer)
+        label[best_f < 0] = 0
+        label[0] = 0
+        alive = tz.tet[0: 4 * nt: 4] >= 0
+        tz.region[:nt] = np.where(alive, label[np.maximum(comp, 0)], -9)
+        return tz.region[:nt]
+
+    # -- the result ----------------------------------------------------------------------------
+    def material(self):
+        """(tetrahedra (m, 4), their slots, region ids) of the material."""
+        T, slots = self.tz.tetrahedra()
+        reg = self.tz.region[slots]
+        keep = reg > 0
+        return T[keep], slots[keep], reg[keep]
+
+    def boundary(self):
+        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets)."""
+        tz = self.tz
+        _, slots, _ = self.material()
+        s4 = (4 * slots[:, None] + np.arange(4)).ravel()
+        f = tz.cons[s4]
+        nb = tz.adj[s4] >> 2
+        out = (tz.region[nb] <= 0) & (f >= 0)
+        s4 = s4[out]
+        t, i = s4 >> 2, s4 & 3
+        tri = tz.tet.reshape(-1, 4)[t[:, None], FACE[i]]
+        return tri, f[out]
+
+
+def _barycentric(a, b, c, p):
+    v0, v1, v2 = b - a, c - a, p - a
+    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
+    d20, d21 = v2 @ v0, v2 @ v1
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.array([1.0 - v - w, v, w])
+
+
+def _entities(mesh: Mesh) -> np.ndarray:
+    """The entity id of each triangle ``triangles_of`` makes (a polygon's fan triangles share its id)."""
+    parts = []
+    for b in mesh.cells:
+        if b.dim != 2 or not len(b):
+            continue
+        k = b.data.shape[1]
+        for _ in range(1, k - 1):
+            parts.append(b.entity)
+    out = np.concatenate(parts).astype(np.int64)
+    assert len(out) == len(triangles_of(mesh))
+    return out
