@@ -51,11 +51,42 @@ _WORK = 1 << 16
 
 
 @njit(**_JIT)
+def _in_diametral_ball(P, a, b, p):
+    r2 = 0.0
+    d2 = 0.0
+    for k in range(3):
+        m = 0.5 * (P[a, k] + P[b, k])
+        r2 += (P[b, k] - P[a, k]) ** 2
+        d2 += (P[p, k] - m) ** 2
+    return d2 < 0.25 * r2 * (1.0 - 1e-12)
+
+
+@njit(**_JIT)
+def _in_equatorial_ball(P, a, b, c, p):
+    """p strictly inside the smallest ball through triangle (a, b, c), in floating point."""
+    ux, uy, uz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    vx, vy, vz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
+    wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    ww = wx * wx + wy * wy + wz * wz
+    if ww == 0.0:
+        return False
+    uu, vv = ux * ux + uy * uy + uz * uz, vx * vx + vy * vy + vz * vz
+    # centre - a = ((w x u) |v|^2 + (v x w) |u|^2) / (2 |w|^2)
+    ox = ((wy * uz - wz * uy) * vv + (vy * wz - vz * wy) * uu) / (2.0 * ww)
+    oy = ((wz * ux - wx * uz) * vv + (vz * wx - vx * wz) * uu) / (2.0 * ww)
+    oz = ((wx * uy - wy * ux) * vv + (vx * wy - vy * wx) * uu) / (2.0 * ww)
+    r2 = ox * ox + oy * oy + oz * oz
+    dx, dy, dz = P[p, 0] - P[a, 0] - ox, P[p, 1] - P[a, 1] - oy, P[p, 2] - P[a, 2] - oz
+    return dx * dx + dy * dy + dz * dz < r2 * (1.0 - 1e-12)
+
+
+@njit(**_JIT)
 def _insert_point(P, p, hint, protect, tet, adj, cons, region, ctr, free, mark, cavity, bface, fverts, newt,
-                  hkey, hval, hused, face, inf, out_face):
+                  hkey, hval, hused, face, inf, out_face, segs):
     """Insert point p.  protect: grow from tetrahedron ``hint`` (which must conflict) and refuse on a marked face;
     else locate p by a visibility walk from ``hint`` (or the last tetrahedron made).  Returns the status;
-    ``out_face`` gets the refusing face's three vertices and its mark, or the duplicate vertex."""
+    ``out_face`` gets the refusing face's three vertices and its mark (or a subsegment's two ends, -1 and the
+    mark), or the duplicate vertex.  ``segs``: sorted keys min * (inf + 1) + max of the subsegments."""
     nt = ctr[0]
     start = -1
     if protect:
@@ -138,6 +169,25 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, ctr, free, mark, 
                     return TOO_BIG
                 bface[nb_] = e
                 nb_ += 1
+    if protect:
+        # Shewchuk's encroachment: a point inside the equatorial ball of a subfacet on the cavity's border
+        # is refused too (inserting it would leave an edge much shorter than the subfacet next to it)
+        for j in range(nb_):
+            f = bface[j]
+            if cons[f] < 0:
+                continue
+            t, i = f >> 2, f & 3
+            a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+            for q in range(3):
+                x, y = (a, b, c)[q], (b, c, a)[q]
+                key = np.int64(min(x, y)) * np.int64(inf + 1) + np.int64(max(x, y))
+                pos = np.searchsorted(segs, key)
+                if pos < segs.shape[0] and segs[pos] == key and _in_diametral_ball(P, x, y, p):
+                    out_face[0], out_face[1], out_face[2], out_face[3] = x, y, -1, cons[f]
+                    return ENCROACHED
+            if _in_equatorial_ball(P, a, b, c, p):
+                out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[f]
+                return ENCROACHED
     if 4 * (nt + nb_ + 1) > tet.shape[0] or 4 * nb_ > hkey.shape[0]:
         return FULL
     # -- fill: one tetrahedron (p, a, b, c) per border face (a, b, c); border faces read before slots are reused
@@ -222,7 +272,7 @@ def _insert_many(P, ids, hints, tet, adj, cons, region, ctr, free, mark, face, i
     of = np.empty(4, dtype=np.int64)
     for k in range(ids.shape[0]):
         s = _insert_point(P, ids[k], hints[k], False, tet, adj, cons, region, ctr, free, mark, cavity, bface,
-                          fverts, newt, hkey, hval, hused, face, inf, of)
+                          fverts, newt, hkey, hval, hused, face, inf, of, np.zeros(0, dtype=np.int64))
         if s == FULL:
             return k
         status[k] = s
@@ -242,6 +292,8 @@ def _circumcentre(P, a, b, c, d):
     dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
     bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
     det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
+    if det == 0.0:
+        return np.nan, np.nan, np.nan
     ox = (lb * cdx + lc * dbx + ld * bcx) / det
     oy = (lb * cdy + lc * dby + ld * bcy) / det
     oz = (lb * cdz + lc * dbz + ld * bcz) / det
@@ -249,10 +301,11 @@ def _circumcentre(P, a, b, c, d):
 
 
 @njit(**_JIT)
-def _insert_centres(P, npts, cand, tet, adj, cons, region, ctr, free, mark, face, inf, enc):
+def _insert_centres(P, npts, cand, tet, adj, cons, region, ctr, free, mark, face, inf, enc, enc_l, segs):
     """Protected insertion of the circumcentres of the candidate tetrahedra cand (k, 5: slot, four vertices),
     skipping those that died or changed.  Returns (points now, inserted, encroached count, stopped early);
-    ``enc`` gets each refusing face (three vertices and its facet)."""
+    ``enc`` gets each refusing face (three vertices and its facet), ``enc_l`` the refused tetrahedron's
+    shortest edge."""
     cavity, bface, fverts, newt, hkey, hval, hused = _workspace()
     of = np.empty(4, dtype=np.int64)
     ne = 0
@@ -271,7 +324,7 @@ def _insert_centres(P, npts, cand, tet, adj, cons, region, ctr, free, mark, face
         if not _conflict(P, tet, adj, t, npts, inf, face):
             continue
         s = _insert_point(P, npts, t, True, tet, adj, cons, region, ctr, free, mark, cavity, bface, fverts,
-                          newt, hkey, hval, hused, face, inf, of)
+                          newt, hkey, hval, hused, face, inf, of, segs)
         if s == FULL:
             return npts, done, ne, True
         if s == INSERTED:
@@ -280,6 +333,13 @@ def _insert_centres(P, npts, cand, tet, adj, cons, region, ctr, free, mark, face
         elif s == ENCROACHED:
             if ne < enc.shape[0]:
                 enc[ne, :] = of
+                lmin = np.inf
+                for i in range(4):
+                    for j in range(i + 1, 4):
+                        u, v = cand[k, 1 + i], cand[k, 1 + j]
+                        d2 = (P[u, 0] - P[v, 0]) ** 2 + (P[u, 1] - P[v, 1]) ** 2 + (P[u, 2] - P[v, 2]) ** 2
+                        lmin = min(lmin, d2)
+                enc_l[ne] = np.sqrt(lmin)
                 ne += 1
     return npts, done, ne, False
 
@@ -380,19 +440,22 @@ class Tetrahedralisation:
         out[order] = ot
         return status, out[:, 0]
 
-    def insert_centres(self, cand):
-        """Protected insertion of the circumcentres of tetrahedra cand (k, 5): (inserted, refusing faces (j, 4))."""
+    def insert_centres(self, cand, segs=None):
+        """Protected insertion of the circumcentres of tetrahedra cand (k, 5): (inserted, refusing faces (j, 4),
+        the shortest edge of the tetrahedron each refused)."""
         cand = np.ascontiguousarray(cand, dtype=np.int64)
         enc = np.empty((len(cand), 4), dtype=np.int64)
+        enc_l = np.empty(len(cand))
         self.reserve_points(len(cand) + 1)
         while 4 * (self.ctr[0] + 40 * len(cand) + 1024) > len(self.tet):
             self._grow_tets()
         npts, done, ne, stopped = _insert_centres(self.P, self.n, cand, self.tet, self.adj, self.cons,
-                                                  self.region, self.ctr, self.free, self.mark, FACE, self.inf, enc)
+                                                  self.region, self.ctr, self.free, self.mark, FACE, self.inf, enc, enc_l,
+                                                  np.zeros(0, dtype=np.int64) if segs is None else segs)
         self.n = npts  # a stop for room leaves the rest of the candidates to the next round
         if stopped:
             self._grow_tets()
-        return done, enc[:ne].copy()
+        return done, enc[:ne].copy(), enc_l[:ne].copy()
 
     # -- reading ---------------------------------------------------------------------------
     def slots(self) -> np.ndarray:

@@ -116,18 +116,75 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
 
 
 @njit(**_JIT)
-def _mark(tet, adj, cons, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, face):
-    """cons[4t + i] = the facet of each face (or -1); returns the faces lying in facets, once each, as rows
-    (facet, a, b, c)."""
+def _in_group(x, g, kind, ident, group, edge_tri, vt_start, vt_items):
+    k = kind[x]
+    if k == 2:
+        return group[ident[x]] == g
+    if k == 1:
+        return group[edge_tri[ident[x], 0]] == g or group[edge_tri[ident[x], 1]] == g
+    if k == 0:
+        for j in range(vt_start[x], vt_start[x + 1]):
+            if group[vt_items[j]] == g:
+                return True
+    return False
+
+
+@njit(**_JIT)
+def _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items):
+    """True when all four vertices of t lie in one plane of the input (a group of coplanar input triangles):
+    such a tetrahedron is flat up to the rounding of Steiner points."""
+    u = tet[4 * t]
+    k = kind[u]
+    if k < 0:
+        return False
+    if k == 2:
+        lo, hi = 0, 1
+    elif k == 1:
+        lo, hi = 0, 2
+    else:
+        lo, hi = vt_start[u], vt_start[u + 1]
+    for j in range(lo, hi):
+        if k == 2:
+            g = group[ident[u]]
+        elif k == 1:
+            g = group[edge_tri[ident[u], j]]
+        else:
+            g = group[vt_items[j]]
+        ok = True
+        for i in range(1, 4):
+            if not _in_group(tet[4 * t + i], g, kind, ident, group, edge_tri, vt_start, vt_items):
+                ok = False
+                break
+        if ok:
+            return True
+    return False
+
+
+@njit(**_JIT)
+def _side(P, T, f, d):
+    a, b, c = T[f, 0], T[f, 1], T[f, 2]
+    return orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                    P[d, 0], P[d, 1], P[d, 2])
+
+
+@njit(**_JIT)
+def _mark(P, tet, cons, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos, face,
+          flat):
+    """cons[4t + i] = the facet of each face (or -1), flat[t] for flat tetrahedra; returns the faces of each
+    facet seen from a non-flat tetrahedron on the facet's material side, as rows (facet, a, b, c): the
+    facet's triangulation there, under any flat tetrahedra lying on it."""
     out = np.empty((1024, 4), dtype=np.int64)
     k = 0
     for t in range(nt):
+        flat[t] = False
         if tet[4 * t] < 0:
             continue
         ghost = False
         for i in range(4):
             if tet[4 * t + i] == inf:
                 ghost = True
+        if not ghost:
+            flat[t] = _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items)
         for i in range(4):
             a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
             if a == inf or b == inf or c == inf:
@@ -135,33 +192,42 @@ def _mark(tet, adj, cons, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start,
                 continue
             f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
             cons[4 * t + i] = f
-            if f < 0 or ghost:
+            if f < 0 or ghost or flat[t]:
                 continue
-            u = adj[4 * t + i] >> 2
-            other_ghost = False
-            for j in range(4):
-                if tet[4 * u + j] == inf:
-                    other_ghost = True
-            if other_ghost or t < u:
-                if k >= out.shape[0]:
-                    o2 = np.empty((2 * out.shape[0], 4), dtype=np.int64)
-                    o2[:k] = out[:k]
-                    out = o2
-                out[k, 0], out[k, 1], out[k, 2], out[k, 3] = f, a, b, c
-                k += 1
+            # t is on the material side when its outward normal of the face points along the facet's own
+            # normal there (the face lies in the facet: the normals are parallel, so the float sign is sure)
+            fa, fb, fc = T[f, 0], T[f, 1], T[f, 2]
+            dot = 0.0
+            for q in range(3):
+                q1, q2 = (q + 1) % 3, (q + 2) % 3
+                nf = ((P[fb, q1] - P[fa, q1]) * (P[fc, q2] - P[fa, q2])
+                      - (P[fb, q2] - P[fa, q2]) * (P[fc, q1] - P[fa, q1]))
+                nt_ = ((P[b, q1] - P[a, q1]) * (P[c, q2] - P[a, q2]) - (P[b, q2] - P[a, q2]) * (P[c, q1] - P[a, q1]))
+                dot += nf * nt_
+            if dot == 0.0 or (dot > 0.0) != mat_pos[f]:
+                continue
+            if k >= out.shape[0]:
+                o2 = np.empty((2 * out.shape[0], 4), dtype=np.int64)
+                o2[:k] = out[:k]
+                out = o2
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = f, a, b, c
+            k += 1
     return out[:k]
 
 
 @njit(**_JIT)
-def _flood(P, tet, adj, cons, nt, inf, T):
-    """Components of the tetrahedra through unmarked faces (0: the one holding the ghosts), and for each
-    component the marked border face best seen from it: (facet, orient3d of the facet's corners and the
-    component's vertex opposite the face)."""
+def _flood(P, tet, adj, cons, nt, inf, T, flat):
+    """Components of the tetrahedra through unmarked faces (0: the one holding the ghosts; flat tetrahedra
+    are walls, -2), and for each component the marked border face best seen from it: (facet, orient3d of the
+    facet's corners and the component's vertex opposite the face)."""
     comp = np.full(nt, -1, dtype=np.int64)
     stack = np.empty(nt, dtype=np.int64)
     top = 0
     for t in range(nt):
         if tet[4 * t] < 0:
+            continue
+        if flat[t]:
+            comp[t] = -2
             continue
         for i in range(4):
             if tet[4 * t + i] == inf:
@@ -179,11 +245,11 @@ def _flood(P, tet, adj, cons, nt, inf, T):
                 if cons[4 * t + i] >= 0:
                     continue
                 u = adj[4 * t + i] >> 2
-                if comp[u] < 0:
+                if comp[u] == -1:
                     comp[u] = comp[t]
                     stack[top] = u
                     top += 1
-        while seed < nt and (tet[4 * seed] < 0 or comp[seed] >= 0):
+        while seed < nt and (tet[4 * seed] < 0 or comp[seed] != -1):
             seed += 1
         if seed >= nt:
             break
@@ -200,14 +266,48 @@ def _flood(P, tet, adj, cons, nt, inf, T):
             f = cons[4 * t + i]
             if f < 0:
                 continue
-            d = tet[4 * t + i]
-            a, b, c = T[f, 0], T[f, 1], T[f, 2]
-            o = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
-                         P[d, 0], P[d, 1], P[d, 2])
+            o = _side(P, T, f, tet[4 * t + i])
             if abs(o) > abs(best_o[comp[t]]):
                 best_o[comp[t]] = o
                 best_f[comp[t]] = f
     return comp, best_f, best_o
+
+
+def _coplanar_pairs(P, T, E, edge_tri, tol):
+    """For each input edge: whether its two triangles lie in one plane, up to a distance of tol times the edge
+    length (inputs such as a torus's trapezoids are planar only up to rounding)."""
+    f, g = edge_tri[:, 0], edge_tri[:, 1]
+    Tg = T[g]
+    apex = np.where((Tg[:, 0] != E[:, 0]) & (Tg[:, 0] != E[:, 1]), Tg[:, 0],
+                    np.where((Tg[:, 1] != E[:, 0]) & (Tg[:, 1] != E[:, 1]), Tg[:, 1], Tg[:, 2]))
+    a, b, c = P[T[f, 0]], P[T[f, 1]], P[T[f, 2]]
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    dist = np.abs(np.einsum("ij,ij->i", P[apex] - a, n))
+    return dist <= tol * np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
+
+
+@njit(**_JIT)
+def _thin(X, r, fraction):
+    """Greedy, largest r first: keep a point unless a kept one is closer than fraction * its r."""
+    order = np.argsort(-r)
+    keep = np.zeros(X.shape[0], dtype=np.bool_)
+    kept = np.empty(X.shape[0], dtype=np.int64)
+    nk = 0
+    for i in order:
+        ok = True
+        lim = (fraction * r[i]) ** 2
+        for j in range(nk):
+            q = kept[j]
+            d2 = (X[i, 0] - X[q, 0]) ** 2 + (X[i, 1] - X[q, 1]) ** 2 + (X[i, 2] - X[q, 2]) ** 2
+            if d2 < lim:
+                ok = False
+                break
+        if ok:
+            keep[i] = True
+            kept[nk] = i
+            nk += 1
+    return keep
 
 
 def _circumcentre3(a, b, c):
@@ -215,14 +315,15 @@ def _circumcentre3(a, b, c):
     u, v = b - a, c - a
     w = np.cross(u, v)
     ww = np.einsum("ij,ij->i", w, w)
-    x = (np.cross(w, u) * np.einsum("ij,ij->i", v, v)[:, None]
-         + np.cross(v, w) * np.einsum("ij,ij->i", u, u)[:, None]) / (2.0 * ww)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (np.cross(w, u) * np.einsum("ij,ij->i", v, v)[:, None]
+             + np.cross(v, w) * np.einsum("ij,ij->i", u, u)[:, None]) / (2.0 * ww)[:, None]
     return a + x
 
 
 class Conforming:
     """A Delaunay tetrahedralisation of a closed surface's points with its boundary recovered; see the module
-    docstring.  Points 0..n0-1 of ``tz`` are the surface's (used) vertices."""
+    docstring.  Points 0..n0-1 of ``tz`` are the surface's (used) vertices, the next eight a far box."""
 
     def __init__(self, surface_mesh: Mesh, keep_surface: bool = False, max_steiner: int | None = None,
                  progress=None):
@@ -240,6 +341,7 @@ class Conforming:
         self.P0 = np.ascontiguousarray(surface_mesh.points[used], dtype=np.float64)
         n0 = len(used)
         self.n0 = n0
+        self.scale = float(np.linalg.norm(np.ptp(self.P0, axis=0)))
         m = len(self.T)
         # model face of each input triangle: the input's classification when it has one, else its shell
         self.shell_of = np.zeros(m, dtype=np.int64)
@@ -273,7 +375,21 @@ class Conforming:
         self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
         self.steiner_surface = 0
         self.progress = progress
-        self.tz = Tetrahedralisation(self.P0, room=4 * n0)
+        # eight far points around the surface, so that no input triangle lies on the hull: a Steiner point a
+        # rounding off its triangle's plane then never makes a flat hull tetrahedron
+        lo, hi = self.P0.min(axis=0) - self.scale, self.P0.max(axis=0) + self.scale
+        box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        self.tz = Tetrahedralisation(np.vstack([self.P0, box]), room=4 * n0)
+        self.flat = np.zeros(len(self.tz.region), dtype=np.bool_)
+        # planes: input triangles joined across edges where they are exactly coplanar
+        from ..validity import _components
+        cop = _coplanar_pairs(self.P0, self.T, self.E, self.edge_tri, 1e-9)
+        self.group = _components(self.edge_tri[cop, 0], self.edge_tri[cop, 1], m).astype(np.int64)
+        # the side of each facet the material is on: orient3d(corners, d) > 0 there
+        vol = surf.volume[self.shell_of]
+        self.mat_pos = (vol > 0) == (surf.region_of_shell[self.shell_of] > 0)
+        self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
+        self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
 
     # -- labels ------------------------------------------------------------------------------
@@ -292,8 +408,11 @@ class Conforming:
         """Marks every face lying in an input triangle; returns (facet, a, b, c) rows, once per face."""
         tz = self.tz
         self._label(np.zeros(0, dtype=np.int64), 0, 0)
-        self.faces = _mark(tz.tet, tz.adj, tz.cons, tz.ctr[0], tz.inf, self.kind, self.ident, self.T, self.tri_e,
-                           self.edge_tri, self.E, self.vt_start, self.vt_items, FACE)
+        if len(self.flat) < tz.ctr[0]:
+            self.flat = np.zeros(len(tz.region), dtype=np.bool_)
+        self.faces = _mark(tz.P, tz.tet, tz.cons, tz.ctr[0], tz.inf, self.kind, self.ident, self.T, self.tri_e,
+                           self.edge_tri, self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE,
+                           self.flat)
         return self.faces
 
     # -- splitting ---------------------------------------------------------------------------
@@ -340,7 +459,7 @@ class Conforming:
         outside it).  Returns (subsegment ids, interior coordinates, their facets)."""
         cc = _circumcentre3(A, B, C)
         order, start = self._subsegments_by_edge()
-        segs, inner, inner_f = [], [], []
+        segs, inner, inner_f, inner_r = [], [], [], []
         for j, f in enumerate(facets.tolist()):
             ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
             pu, pv = self.tz.P[self.su[ks]], self.tz.P[self.sv[ks]]
@@ -356,15 +475,27 @@ class Conforming:
             if np.isfinite(lam).all() and lam.min() > 1e-9:
                 inner.append(cc[j])
                 inner_f.append(f)
+                inner_r.append(float(np.linalg.norm(cc[j] - A[j])))
             else:
                 segs.append(ks[[int(np.argmin(d2 - r2))]])
         segs = np.unique(np.concatenate(segs)) if segs else np.zeros(0, dtype=np.int64)
         inner = np.array(inner).reshape(-1, 3)
         inner_f = np.array(inner_f, dtype=np.int64)
-        if len(inner):
-            inner, first = np.unique(inner, axis=0, return_index=True)
-            inner_f = inner_f[first]
-        return segs, inner, inner_f
+        inner_r = np.array(inner_r)
+        if len(inner):  # circumcentres of cocircular triangles agree up to rounding: one point each
+            tol = 1e-9 * self.scale
+            _, first = np.unique(np.round(inner / tol), axis=0, return_index=True)
+            inner, inner_f, inner_r = inner[first], inner_f[first], inner_r[first]
+        # a batch of splits made at once must not crowd: of two points closer than half the radius of the
+        # piece one of them splits, the one for the larger piece goes first (the other waits a round, when
+        # its piece may be gone); Shewchuk's sequential rule gives this spacing by itself
+        ts = self._split_params(segs)
+        e = self.se[segs]
+        X = self.P0[self.E[e, 0]] + ts[:, None] * (self.P0[self.E[e, 1]] - self.P0[self.E[e, 0]])
+        rs = 0.5 * (self.sb[segs] - self.sa[segs]) * self.edge_len[e]
+        keep = _thin(np.vstack([X, inner.reshape(-1, 3)]), np.concatenate([rs, inner_r]), 0.5)
+        k = len(segs)
+        return segs[keep[:k]], inner[keep[k:]], inner_f[keep[k:]]
 
     def add_inside(self, X, facets):
         ids = self.tz.add_points(X)
@@ -470,12 +601,97 @@ class Conforming:
             self.insert(np.concatenate(new))
         raise MeshError(f"Boundary recovery did not finish in {MAX_ROUNDS} rounds of Steiner points.")
 
+    def encroached(self):
+        self._label(np.zeros(0, dtype=np.int64), 0, 0)
+        """(subsegments, subfacet rows (facet, a, b, c)) whose diametral / equatorial ball holds a surface
+        vertex strictly.  In a Delaunay tetrahedralisation it is enough to test the vertices of the tetrahedra at the
+        edge (the apexes of the face): a ball holding some vertex holds one of those."""
+        tz = self.tz
+        nt = tz.ctr[0]
+        T4 = tz.tet[: 4 * nt].reshape(nt, 4)
+        alive = (T4[:, 0] >= 0) & (T4 != tz.inf).all(axis=1)
+        P = tz.P
+        T = T4[alive]
+        n = np.int64(tz.n + 1)
+        pairs = ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1))
+        sk = np.minimum(self.su, self.sv) * n + np.maximum(self.su, self.sv)
+        order = np.argsort(sk)
+        sks = sk[order]
+        hit = []
+        for a, b, c, d in pairs:
+            key = np.minimum(T[:, a], T[:, b]) * n + np.maximum(T[:, a], T[:, b])
+            pos = np.minimum(np.searchsorted(sks, key), len(sks) - 1)
+            on = np.flatnonzero(sks[pos] == key)
+            if not len(on):
+                continue
+            k = order[pos[on]]
+            mid = 0.5 * (P[self.su[k]] + P[self.sv[k]])
+            r2 = 0.25 * np.einsum("ij,ij->i", P[self.sv[k]] - P[self.su[k]], P[self.sv[k]] - P[self.su[k]])
+            for x in (c, d):
+                v = T[on, x]
+                q = P[v] - mid
+                hit.append(k[(np.einsum("ij,ij->i", q, q) < r2 * (1.0 - 1e-12)) & (self.kind[v] >= 0)])
+        segs = np.unique(np.concatenate(hit)) if hit else np.zeros(0, dtype=np.int64)
+        s4 = np.flatnonzero(tz.cons[: 4 * nt] >= 0)
+        s4 = s4[alive[s4 >> 2]]
+        t, i = s4 >> 2, s4 & 3
+        F = T4[t[:, None], FACE[i]]
+        A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+        cc = _circumcentre3(A, B, C)
+        r2 = np.einsum("ij,ij->i", A - cc, A - cc)
+        apex = T4[t, i]
+        q = P[apex] - cc
+        # only surface points count: an interior point never destroys a subfacet (protected insertion), and
+        # splitting for it would chase the circumcentres of refinement down to the boundary
+        bad = (np.einsum("ij,ij->i", q, q) < r2 * (1.0 - 1e-12)) & (self.kind[apex] >= 0)
+        rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])
+        rows = np.unique(rows, axis=0) if len(rows) else rows.reshape(0, 4)
+        return segs, rows
+
+    def segment_keys(self):
+        """Sorted keys min * (GHOST + 1) + max of the subsegments' ends (for protected insertion)."""
+        k = np.int64(self.tz.inf + 1)
+        return np.sort(np.minimum(self.su, self.sv) * k + np.maximum(self.su, self.sv))
+
+    def split_faces(self, rows):
+        """Split subfacets rows (facet, a, b, c) by ``facet_splits`` (a row with c = -1 names the subsegment
+        (a, b) instead: it is split); returns the new points (not inserted)."""
+        seg_rows = rows[rows[:, 3] < 0]
+        rows = rows[rows[:, 3] >= 0]
+        k = np.int64(self.tz.inf + 1)
+        sk = np.minimum(self.su, self.sv) * k + np.maximum(self.su, self.sv)
+        want = np.minimum(seg_rows[:, 1], seg_rows[:, 2]) * k + np.maximum(seg_rows[:, 1], seg_rows[:, 2])
+        direct = np.flatnonzero(np.isin(sk, want))
+        P = self.tz.P
+        segs, inner, inner_f = self.facet_splits(rows[:, 0], P[rows[:, 1]], P[rows[:, 2]], P[rows[:, 3]])
+        new = [self.split_subsegments(np.concatenate([segs, direct]))]
+        if len(inner):
+            new.append(self.add_inside(inner, inner_f))
+        return np.concatenate(new)
+
+    def unencroach(self, max_rounds: int = MAX_ROUNDS):
+        """Split encroached subsegments, then encroached subfacets, until none is (Shewchuk's order),
+        recovering the boundary after each step.  Returns the points added."""
+        added = 0
+        for _ in range(max_rounds):
+            segs, rows = self.encroached()
+            if len(segs):
+                new = self.split_subsegments(segs)
+            elif len(rows):
+                new = self.split_faces(rows)
+            else:
+                return added
+            added += len(new)
+            self.insert(new)
+            self.recover()
+        raise MeshError(f"Splitting encroached boundary pieces did not finish in {max_rounds} rounds.")
+
     # -- classification ----------------------------------------------------------------------
     def classify(self):
         """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region."""
         tz = self.tz
         nt = tz.ctr[0]
-        comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T)
+        comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T, self.flat)
         s = self.surface
         shell = self.shell_of[np.maximum(best_f, 0)]
         inside = np.where(s.volume[shell] > 0, best_o > 0, best_o < 0)
@@ -485,7 +701,7 @@ class Conforming:
         label[best_f < 0] = 0
         label[0] = 0
         alive = tz.tet[0: 4 * nt: 4] >= 0
-        tz.region[:nt] = np.where(alive, label[np.maximum(comp, 0)], -9)
+        tz.region[:nt] = np.where(alive, np.where(comp >= 0, label[np.maximum(comp, 0)], 0), -9)
         return tz.region[:nt]
 
     # -- the result ----------------------------------------------------------------------------

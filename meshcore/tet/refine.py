@@ -1,0 +1,165 @@
+"""Delaunay refinement of a recovered tetrahedralisation (Shewchuk's 3D Delaunay refinement).
+
+    refine(conf, radius_edge=1.4, size=None, progress=None) -> RefineStats
+
+A tetrahedron of the material is bad when its radius-edge ratio R / l_min
+(circumradius over shortest edge) exceeds the bound B, or when it is too
+large: its circumradius exceeds that of the regular tetrahedron of edge h,
+h sqrt(6) / 4 (h a number, or a callable h(points) evaluated at the
+circumcentres).  Rounds, worst ratio first:
+
+- the circumcentre of each bad tetrahedron is inserted by protected
+  Bowyer-Watson (``tet.insertion``): the cavity grows from the tetrahedron
+  itself and the point is refused when a recovered face would end inside it,
+  i.e. the point encroaches that subfacet (it lies in the subfacet's
+  equatorial ball).  So cavities never cross a boundary facet, and every
+  accepted circumcentre lies in the tetrahedron's own region;
+- each refused point's subfacet is split instead: at its circumcentre, or,
+  when that lies in the diametral ball of a subsegment of its input
+  triangle (or outside the triangle), that subsegment is split (Shewchuk's
+  rule, ``Conforming.facet_splits``); the splits are inserted freely, the
+  boundary recovered again (a split point may encroach other subfacets,
+  which are then split the same way) and the regions flooded again.
+
+Exact ``orient3d``/``insphere`` decide every cavity; circumcentres are
+floating point.  The mesh stays the Delaunay tetrahedralisation of all its
+points throughout.  Shewchuk proves termination for B >= 2 and input angles
+of at least 90 degrees; below that (the default 1.4 is TetGen's usual -q)
+refinement is capped by ``max_rounds`` and ``max_points``: past the rounds it
+stops and the report counts the tetrahedra still above the bound (next to
+small input angles); past the points it is a MeshError.  B below 1 is
+refused (no tetrahedron of a point set reaches it near a boundary, so the
+refinement could not stop).  With keep_surface no surface point is added: a
+refused circumcentre is dropped and its tetrahedron may stay bad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MeshError
+from .recover import _circumcentre3
+
+SPLIT_FRACTION = 0.5  # a refused circumcentre splits its subfacet when that is at least this times its l_min
+REGULAR_RADIUS = math.sqrt(6.0) / 4.0  # circumradius of the regular tetrahedron of unit edge
+
+
+@dataclass
+class RefineStats:
+    rounds: int = 0
+    interior_points: int = 0
+    refused: int = 0
+    subfacet_splits: int = 0
+    above_bound: int = 0
+    too_large: int = 0
+    kept_for_boundary: int = 0  # refused circumcentres whose subfacet was too small to split
+    log: list = None  # per round: (candidates, inserted, refused, surface points added)
+
+
+def tet_measures(P, T):
+    """(circumcentres (m, 3), circumradii, shortest edges) of tetrahedra T of points P, in floating point."""
+    a = P[T[:, 0]]
+    b, c, d = P[T[:, 1]] - a, P[T[:, 2]] - a, P[T[:, 3]] - a
+    lb, lc, ld = (np.einsum("ij,ij->i", x, x) for x in (b, c, d))
+    cd, db, bc = np.cross(c, d), np.cross(d, b), np.cross(b, c)
+    det = 2.0 * np.einsum("ij,ij->i", b, cd)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        o = (lb[:, None] * cd + lc[:, None] * db + ld[:, None] * bc) / det[:, None]
+    R = np.linalg.norm(o, axis=1)
+    e = [b, c, d, c - b, d - b, d - c]
+    lmin = np.sqrt(np.min([np.einsum("ij,ij->i", x, x) for x in e], axis=0))
+    return a + o, R, lmin
+
+
+def _radius_limit(size, centres):
+    if size is None:
+        return np.full(len(centres), np.inf)
+    if callable(size):
+        h = np.asarray(size(centres), dtype=np.float64).reshape(-1)
+        if len(h) != len(centres):
+            raise MeshError("The size callable must return one size per point.")
+    else:
+        h = np.full(len(centres), float(size))
+    if not (np.isfinite(h).all() and (h > 0).all()):
+        raise MeshError("Sizes must be positive finite numbers.")
+    return h * REGULAR_RADIUS
+
+
+def check_bound(radius_edge: float) -> float:
+    B = float(radius_edge)
+    if not (np.isfinite(B) and B >= 1.0):
+        raise MeshError(f"The radius-edge bound must be at least 1 (given {radius_edge}): below 1 Delaunay "
+                        "refinement cannot terminate.")
+    return B
+
+
+def bad_tetrahedra(conf, radius_edge, size):
+    """Candidates (k, 5): slot and vertices of the material tetrahedra above the bound or the size, worst
+    ratio first; and the counts (above the ratio bound, too large)."""
+    T, slots, _ = conf.material()
+    if not len(T):
+        return np.zeros((0, 5), dtype=np.int64), 0, 0
+    C, R, lmin = tet_measures(conf.tz.P, T)
+    ratio = R / lmin
+    big = R > _radius_limit(size, C)
+    bad = (ratio > radius_edge) | big
+    idx = np.flatnonzero(bad)
+    idx = idx[np.argsort(-ratio[idx], kind="stable")]
+    cand = np.column_stack([slots[idx], T[idx]])
+    return cand, int(np.count_nonzero(ratio > radius_edge)), int(np.count_nonzero(big))
+
+
+def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds: int = 100,
+           max_points: int = 5_000_000) -> RefineStats:
+    """Refine ``conf`` (a recovered, classified ``tet.recover.Conforming``) in place; see the module docstring."""
+    B = check_bound(radius_edge)
+    st = RefineStats(log=[])
+    for rnd in range(max_rounds):
+        split = 0
+        if not conf.keep_surface:
+            split = conf.unencroach()
+            st.subfacet_splits += split
+            if split:
+                conf.classify()
+        cand, st.above_bound, st.too_large = bad_tetrahedra(conf, B, size)
+        if progress is not None:
+            progress.update("refinement", min(0.99, rnd / 30))
+        if not len(cand):
+            break
+        st.rounds += 1
+        done, refused, lmin = conf.tz.insert_centres(cand, conf.segment_keys())
+        st.interior_points += done
+        st.refused += len(refused)
+        if len(refused) and not conf.keep_surface:
+            # split a subfacet for a refused tetrahedron only when that makes no edge shorter than the
+            # tetrahedron's own shortest: below B = 2 the splits could otherwise chase each other
+            P = conf.tz.P
+            seg = refused[:, 2] < 0
+            r = np.where(seg, 0.5 * np.linalg.norm(P[refused[:, 1]] - P[refused[:, 0]], axis=1), np.linalg.norm(
+                _circumcentre3(P[refused[:, 0]], P[refused[:, 1]], P[np.where(seg, refused[:, 0], refused[:, 2])])
+                - P[refused[:, 0]], axis=1))
+            refused = refused[r >= SPLIT_FRACTION * lmin]
+            st.kept_for_boundary += int(np.count_nonzero(r < SPLIT_FRACTION * lmin))
+        if len(refused) and not conf.keep_surface:
+            seg = refused[:, 2] < 0
+            ends = np.sort(refused[:, :2], axis=1)
+            faces = np.column_stack([refused[:, 3], np.sort(refused[:, :3], axis=1)])
+            faces[seg] = np.column_stack([np.full(seg.sum(), -1), ends[seg], np.full(seg.sum(), -1)])
+            faces = np.unique(faces, axis=0)
+            new = conf.split_faces(faces)
+            split += len(new)
+            st.subfacet_splits += len(new)
+            conf.insert(new)
+            conf.recover()
+            conf.classify()
+        st.log.append((len(cand), done, len(refused), split))
+        if conf.tz.n > max_points:
+            raise MeshError(f"Delaunay refinement passed {max_points:,} points; the bounds ask for too fine a mesh "
+                            "(or small input angles keep it splitting).")
+        if done == 0 and split == 0:
+            break
+    cand, st.above_bound, st.too_large = bad_tetrahedra(conf, B, size)
+    return st
