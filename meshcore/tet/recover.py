@@ -180,9 +180,18 @@ def _mark(P, tet, cons, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, v
         if tet[4 * t] < 0:
             continue
         ghost = False
+        inner = 0
         for i in range(4):
-            if tet[4 * t + i] == inf:
+            x = tet[4 * t + i]
+            if x == inf:
                 ghost = True
+            elif kind[x] < 0:
+                inner += 1
+        if inner >= 2:  # every face has a vertex off the surface
+            flat[t] = False
+            for i in range(4):
+                cons[4 * t + i] = -1
+            continue
         if not ghost:
             flat[t] = _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items)
         for i in range(4):
@@ -285,6 +294,60 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
     n /= np.linalg.norm(n, axis=1)[:, None]
     dist = np.abs(np.einsum("ij,ij->i", P[apex] - a, n))
     return dist <= tol * np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
+
+
+@njit(**_JIT)
+def _segments(P, tet, adj, nt, inf, su, sv, kind, face):
+    """For each subsegment (su, sv): whether it is an edge of the mesh, and whether a surface point of a
+    tetrahedron at that edge lies strictly inside its diametral ball (walking the tetrahedra around su)."""
+    n = P.shape[0]
+    at = np.full(n, -1, dtype=np.int64)
+    for t in range(nt):
+        if tet[4 * t] < 0:
+            continue
+        for i in range(4):
+            x = tet[4 * t + i]
+            if x != inf and x < n:
+                at[x] = t
+    m = su.shape[0]
+    present = np.zeros(m, dtype=np.bool_)
+    enc = np.zeros(m, dtype=np.bool_)
+    stamp = np.zeros(max(nt, 1), dtype=np.int64)
+    stack = np.empty(4096, dtype=np.int64)
+    for k in range(m):
+        u, v = su[k], sv[k]
+        t0 = at[u]
+        if t0 < 0:
+            continue
+        mx, my, mz = 0.5 * (P[u, 0] + P[v, 0]), 0.5 * (P[u, 1] + P[v, 1]), 0.5 * (P[u, 2] + P[v, 2])
+        r2 = 0.25 * ((P[v, 0] - P[u, 0]) ** 2 + (P[v, 1] - P[u, 1]) ** 2 + (P[v, 2] - P[u, 2]) ** 2)
+        stamp[t0] = k + 1
+        stack[0] = t0
+        top = 1
+        while top:
+            top -= 1
+            t = stack[top]
+            has_v = False
+            for i in range(4):
+                if tet[4 * t + i] == v:
+                    has_v = True
+            if has_v:
+                present[k] = True
+                for i in range(4):
+                    x = tet[4 * t + i]
+                    if x != u and x != v and x != inf and kind[x] >= 0:
+                        d2 = (P[x, 0] - mx) ** 2 + (P[x, 1] - my) ** 2 + (P[x, 2] - mz) ** 2
+                        if d2 < r2 * (1.0 - 1e-12):
+                            enc[k] = True
+            for i in range(4):
+                if tet[4 * t + i] == u:
+                    continue  # the face opposite u does not hold u
+                w = adj[4 * t + i] >> 2
+                if stamp[w] != k + 1 and top < stack.shape[0]:
+                    stamp[w] = k + 1
+                    stack[top] = w
+                    top += 1
+    return present, enc
 
 
 @njit(**_JIT)
@@ -524,13 +587,8 @@ class Conforming:
         """(missing subsegments, incomplete facets) after marking."""
         faces = self.mark()
         tz = self.tz
-        T, _ = tz.tetrahedra()
-        n = np.int64(tz.n + 1)
-        ek = np.concatenate([np.minimum(T[:, a], T[:, b]) * n + np.maximum(T[:, a], T[:, b])
-                             for a, b in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))])
-        ek = np.unique(ek)
-        sk = np.minimum(self.su, self.sv) * n + np.maximum(self.su, self.sv)
-        miss_seg = np.flatnonzero(~np.isin(sk, ek))
+        present, _ = _segments(tz.P[: tz.n], tz.tet, tz.adj, tz.ctr[0], tz.inf, self.su, self.sv, self.kind, FACE)
+        miss_seg = np.flatnonzero(~present)
         m = len(self.T)
         count = np.bincount(faces[:, 0], minlength=m)
         b = np.bincount(self.se, minlength=len(self.E))[self.tri_e].sum(axis=1)
@@ -611,27 +669,8 @@ class Conforming:
         T4 = tz.tet[: 4 * nt].reshape(nt, 4)
         alive = (T4[:, 0] >= 0) & (T4 != tz.inf).all(axis=1)
         P = tz.P
-        T = T4[alive]
-        n = np.int64(tz.n + 1)
-        pairs = ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2), (1, 2, 0, 3), (1, 3, 0, 2), (2, 3, 0, 1))
-        sk = np.minimum(self.su, self.sv) * n + np.maximum(self.su, self.sv)
-        order = np.argsort(sk)
-        sks = sk[order]
-        hit = []
-        for a, b, c, d in pairs:
-            key = np.minimum(T[:, a], T[:, b]) * n + np.maximum(T[:, a], T[:, b])
-            pos = np.minimum(np.searchsorted(sks, key), len(sks) - 1)
-            on = np.flatnonzero(sks[pos] == key)
-            if not len(on):
-                continue
-            k = order[pos[on]]
-            mid = 0.5 * (P[self.su[k]] + P[self.sv[k]])
-            r2 = 0.25 * np.einsum("ij,ij->i", P[self.sv[k]] - P[self.su[k]], P[self.sv[k]] - P[self.su[k]])
-            for x in (c, d):
-                v = T[on, x]
-                q = P[v] - mid
-                hit.append(k[(np.einsum("ij,ij->i", q, q) < r2 * (1.0 - 1e-12)) & (self.kind[v] >= 0)])
-        segs = np.unique(np.concatenate(hit)) if hit else np.zeros(0, dtype=np.int64)
+        _, enc = _segments(P[: tz.n], tz.tet, tz.adj, nt, tz.inf, self.su, self.sv, self.kind, FACE)
+        segs = np.flatnonzero(enc)
         s4 = np.flatnonzero(tz.cons[: 4 * nt] >= 0)
         s4 = s4[alive[s4 >> 2]]
         t, i = s4 >> 2, s4 & 3

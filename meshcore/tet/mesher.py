@@ -1,0 +1,156 @@
+"""The Delaunay tetrahedral mesher: recovery, refinement and sliver removal of a closed surface's solid.
+
+    mesh, report = delaunay_mesh(surface_mesh, radius_edge=1.4, size=None, keep_surface=False, progress=None)
+
+Phases (H. Si's TetGen and J. R. Shewchuk's Delaunay refinement, conforming
+variant; docs/tet_mesher.md):
+
+1. tetrahedralise the surface's vertices (``tet.delaunay``'s Bowyer-Watson
+   kernel, kept alive by ``tet.insertion``);
+2. recover the boundary with Steiner points on the surface until every input
+   edge and triangle is a union of mesh edges and faces, split subsegments
+   and subfacets that surface points encroach, flood the regions
+   (``tet.recover``);
+3. refine: circumcentres of tetrahedra with radius-edge ratio above
+   ``radius_edge`` or larger than ``size`` (``tet.refine``);
+4. improve: 2-3 and 3-2 flips and smoothing by the smallest dihedral angle
+   (``tet.slivers``), boundary untouched.
+
+The result is laid out as ``tet.stuffing``'s: a tetra block whose entity is
+the material region (``ClosedSurface.region_of_shell``) and a triangle block
+of the boundary, outward from the material, whose entity is the input
+triangle's own entity where the input carries one, else its shell's number
+plus one; boundary nodes are classified (2, that face entity), interior
+nodes (3, region).  Every boundary triangle lies in one input triangle and
+together they cover each exactly; the tetrahedra fill the solid (positive
+volumes by exact ``orient3d``, conforming, closed outward boundary).  Before
+step 4 the tetrahedra are Delaunay (no mesh node strictly inside any
+circumsphere); ``improve=False`` keeps them so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..mesh import CellBlock, Mesh
+from ..progress import Progress
+from . import slivers
+from .recover import Conforming
+from .refine import check_bound, refine
+
+
+@dataclass
+class DelaunayReport:
+    """What ``delaunay_mesh`` did."""
+
+    input_vertices: int
+    input_triangles: int
+    surface_steiner: int
+    interior_points: int
+    tetrahedra: int
+    boundary_triangles: int
+    nodes: int
+    radius_edge: float
+    above_bound: int
+    refine_rounds: int
+    min_dihedral_before: float
+    min_dihedral: float
+    max_dihedral: float
+    flips23: int
+    flips32: int
+    moves: int
+    keep_surface: bool
+    times: dict = field(default_factory=dict)
+
+    @property
+    def seconds(self) -> float:
+        return float(sum(self.times.values()))
+
+    def summary(self) -> list:
+        return [
+            f"Delaunay mesher: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
+            f"boundary triangles in {self.seconds:.2f} s.",
+            f"Input {self.input_vertices:,} vertices and {self.input_triangles:,} triangles; "
+            f"{self.surface_steiner:,} Steiner points on the surface, {self.interior_points:,} inside.",
+            f"Radius-edge bound {self.radius_edge:g}: {self.above_bound:,} tetrahedra above it (next to small "
+            f"input angles) after {self.refine_rounds} rounds.",
+            f"Dihedral angles {self.min_dihedral:.2f} to {self.max_dihedral:.2f} degrees (smallest "
+            f"{self.min_dihedral_before:.2f} before {self.flips23:,} 2-3 flips, {self.flips32:,} 3-2 flips and "
+            f"{self.moves:,} node moves).",
+        ]
+
+
+def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_surface: bool = False,
+                  progress=None, improve: bool = True, max_points: int = 5_000_000):
+    """Tetrahedral mesh of the solid a closed triangle surface bounds; see the module docstring.
+
+    - ``radius_edge``: the bound B on circumradius / shortest edge (TetGen's -q), at least 1;
+    - ``size``: None, a number h (edge length: a tetrahedron is split when its circumradius exceeds the
+      regular tetrahedron's of edge h), or a callable h(points (k, 3)) -> (k,);
+    - ``keep_surface``: add no point on the surface (TetGen's -Y); works when the input triangles are
+      faces of the Delaunay tetrahedralisation of the vertices, else a MeshError says so;
+    - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
+    - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra).
+    Returns (Mesh, DelaunayReport).
+    """
+    B = check_bound(radius_edge)
+    progress = progress or Progress()
+    times = {}
+    t = time.perf_counter()
+    progress.update("surface check", 0.0)
+    conf = Conforming(surface_mesh, keep_surface=keep_surface, progress=progress.span(0.05, 0.3, "recovery"))
+    times["tetrahedralise"] = time.perf_counter() - t
+    t = time.perf_counter()
+    conf.recover()
+    if not keep_surface:
+        conf.unencroach()
+    conf.classify()
+    times["recover"] = time.perf_counter() - t
+    t = time.perf_counter()
+    st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points)
+    times["refine"] = time.perf_counter() - t
+    T, _, reg = conf.material()
+    tri, facet = conf.boundary()
+    P = conf.tz.P[: conf.tz.n].copy()
+    t = time.perf_counter()
+    if improve:
+        T, reg, sv = slivers.improve(P, T, reg, progress=progress.span(0.8, 0.98, "improvement"))
+    else:
+        q = slivers.qualities(P, T)
+        sv = slivers.SliverStats(min_dihedral_before=float(q.min()), min_dihedral_after=float(q.min()))
+    times["improve"] = time.perf_counter() - t
+    # compact the nodes
+    used = np.zeros(len(P), dtype=np.bool_)
+    used[T.ravel()] = True
+    renumber = np.cumsum(used) - 1
+    points = P[used]
+    T = renumber[T]
+    tri = renumber[tri]
+    face_entity = conf.entity[facet]
+    point_entity = np.empty((len(points), 2), dtype=np.int32)
+    point_entity[:, 0] = 3
+    region_at = np.zeros(len(points), dtype=np.int64)
+    region_at[T.ravel()] = np.repeat(reg, 4)
+    point_entity[:, 1] = region_at
+    point_entity[tri.ravel(), 0] = 2
+    point_entity[tri.ravel(), 1] = np.repeat(face_entity, 3)
+    mesh = Mesh(points, [CellBlock("tetra", T, reg.astype(np.int32)),
+                         CellBlock("triangle", tri, face_entity.astype(np.int32))], point_entity=point_entity)
+    dmax = _max_dihedral(points, T)
+    progress.update("done", 1.0)
+    report = DelaunayReport(
+        input_vertices=conf.n0, input_triangles=len(conf.T), surface_steiner=conf.steiner_surface,
+        interior_points=st.interior_points, tetrahedra=len(T), boundary_triangles=len(tri), nodes=len(points),
+        radius_edge=B, above_bound=st.above_bound, refine_rounds=st.rounds,
+        min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
+        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface, times=times)
+    return mesh, report
+
+
+def _max_dihedral(P, T):
+    from .stuffing import _dihedral_range
+
+    return float(_dihedral_range(P, T)[1]) if len(T) else 0.0
