@@ -105,9 +105,9 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     times["tetrahedralise"] = time.perf_counter() - t
     t = time.perf_counter()
     conf.recover()
+    conf.classify()
     if not keep_surface:
         conf.unencroach()
-    conf.classify()
     times["recover"] = time.perf_counter() - t
     t = time.perf_counter()
     st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points)

@@ -59,6 +59,7 @@ from .insertion import DUPLICATE, FACE, Tetrahedralisation
 from .surface import closed_surface, triangles_of
 
 MAX_ROUNDS = 200
+STUCK_ROUNDS = 12  # rounds the same input triangles may stay unrecovered
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -297,9 +298,9 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
 
 
 @njit(**_JIT)
-def _segments(P, tet, adj, nt, inf, su, sv, kind, face):
-    """For each subsegment (su, sv): whether it is an edge of the mesh, and whether a surface point of a
-    tetrahedron at that edge lies strictly inside its diametral ball (walking the tetrahedra around su)."""
+def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region):
+    """For each subsegment (su, sv): whether it is an edge of the mesh, and a surface point of a material
+    tetrahedron at that edge strictly inside its diametral ball, or -1 (walking the tetrahedra around su)."""
     n = P.shape[0]
     at = np.full(n, -1, dtype=np.int64)
     for t in range(nt):
@@ -311,7 +312,7 @@ def _segments(P, tet, adj, nt, inf, su, sv, kind, face):
                 at[x] = t
     m = su.shape[0]
     present = np.zeros(m, dtype=np.bool_)
-    enc = np.zeros(m, dtype=np.bool_)
+    enc = np.full(m, -1, dtype=np.int64)
     stamp = np.zeros(max(nt, 1), dtype=np.int64)
     stack = np.empty(4096, dtype=np.int64)
     for k in range(m):
@@ -334,11 +335,13 @@ def _segments(P, tet, adj, nt, inf, su, sv, kind, face):
             if has_v:
                 present[k] = True
                 for i in range(4):
+                    if region[t] <= 0:
+                        break  # only the material's vertices encroach (Shewchuk: the domain's)
                     x = tet[4 * t + i]
                     if x != u and x != v and x != inf and kind[x] >= 0:
                         d2 = (P[x, 0] - mx) ** 2 + (P[x, 1] - my) ** 2 + (P[x, 2] - mz) ** 2
                         if d2 < r2 * (1.0 - 1e-12):
-                            enc[k] = True
+                            enc[k] = x
             for i in range(4):
                 if tet[4 * t + i] == u:
                     continue  # the face opposite u does not hold u
@@ -451,6 +454,8 @@ class Conforming:
         # the side of each facet the material is on: orient3d(corners, d) > 0 there
         vol = surf.volume[self.shell_of]
         self.mat_pos = (vol > 0) == (surf.region_of_shell[self.shell_of] > 0)
+        nrm = np.cross(self.P0[self.T[:, 1]] - self.P0[self.T[:, 0]], self.P0[self.T[:, 2]] - self.P0[self.T[:, 0]])
+        self.unit = nrm / np.linalg.norm(nrm, axis=1)[:, None] * np.where(self.mat_pos, -1.0, 1.0)[:, None]
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
@@ -587,7 +592,8 @@ class Conforming:
         """(missing subsegments, incomplete facets) after marking."""
         faces = self.mark()
         tz = self.tz
-        present, _ = _segments(tz.P[: tz.n], tz.tet, tz.adj, tz.ctr[0], tz.inf, self.su, self.sv, self.kind, FACE)
+        present, _ = _segments(tz.P[: tz.n], tz.tet, tz.adj, tz.ctr[0], tz.inf, self.su, self.sv, self.kind, FACE,
+                               tz.region)
         miss_seg = np.flatnonzero(~present)
         m = len(self.T)
         count = np.bincount(faces[:, 0], minlength=m)
@@ -634,6 +640,7 @@ class Conforming:
 
     def recover(self):
         """Add Steiner points on the surface until every subsegment is an edge and every facet is faces."""
+        stuck, last = 0, None
         for rnd in range(MAX_ROUNDS):
             miss_seg, incomplete = self.missing()
             if not len(miss_seg) and not len(incomplete):
@@ -648,6 +655,14 @@ class Conforming:
             if len(miss_seg):
                 self.insert(self.split_subsegments(miss_seg))
                 continue
+            stuck = stuck + 1 if np.array_equal(incomplete, last) else 0
+            last = incomplete
+            if stuck >= STUCK_ROUNDS:
+                f = int(incomplete[0])
+                raise MeshError(f"Boundary recovery is stuck on input triangle {int(self.input_ids[self.T[f]][0])}-"
+                                f"{int(self.input_ids[self.T[f]][1])}-{int(self.input_ids[self.T[f]][2])}: "
+                                f"{STUCK_ROUNDS} rounds of Steiner points did not recover it (a flat tetrahedron "
+                                "left by rounding on coplanar input triangles hides it).")
             fs, tris = self._missing_triangles(incomplete)
             if not len(fs):
                 raise MeshError("Internal error: an input triangle is incomplete but no triangle of it is missing.")
@@ -662,17 +677,18 @@ class Conforming:
     def encroached(self):
         self._label(np.zeros(0, dtype=np.int64), 0, 0)
         """(subsegments, subfacet rows (facet, a, b, c)) whose diametral / equatorial ball holds a surface
-        vertex strictly.  In a Delaunay tetrahedralisation it is enough to test the vertices of the tetrahedra at the
+        vertex of a material tetrahedron at it strictly (regions must be classified).  In a Delaunay tetrahedralisation it is enough to test the vertices of the tetrahedra at the
         edge (the apexes of the face): a ball holding some vertex holds one of those."""
         tz = self.tz
         nt = tz.ctr[0]
         T4 = tz.tet[: 4 * nt].reshape(nt, 4)
         alive = (T4[:, 0] >= 0) & (T4 != tz.inf).all(axis=1)
         P = tz.P
-        _, enc = _segments(P[: tz.n], tz.tet, tz.adj, nt, tz.inf, self.su, self.sv, self.kind, FACE)
-        segs = np.flatnonzero(enc)
+        _, enc = _segments(P[: tz.n], tz.tet, tz.adj, nt, tz.inf, self.su, self.sv, self.kind, FACE, tz.region)
+        segs = np.flatnonzero(enc >= 0)
+        segs = segs[[not self._sharp(self.edge_tri[self.se[k]], enc[k]) for k in segs]] if len(segs) else segs
         s4 = np.flatnonzero(tz.cons[: 4 * nt] >= 0)
-        s4 = s4[alive[s4 >> 2]]
+        s4 = s4[alive[s4 >> 2] & (tz.region[s4 >> 2] > 0)]
         t, i = s4 >> 2, s4 & 3
         F = T4[t[:, None], FACE[i]]
         A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
@@ -683,7 +699,9 @@ class Conforming:
         # only surface points count: an interior point never destroys a subfacet (protected insertion), and
         # splitting for it would chase the circumcentres of refinement down to the boundary
         bad = (np.einsum("ij,ij->i", q, q) < r2 * (1.0 - 1e-12)) & (self.kind[apex] >= 0)
-        rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])
+        keep = np.array([not self._sharp([f], x) for f, x in zip(tz.cons[s4[bad]].tolist(), apex[bad].tolist())],
+                        dtype=bool)
+        rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])[keep]
         rows = np.unique(rows, axis=0) if len(rows) else rows.reshape(0, 4)
         return segs, rows
 
@@ -691,6 +709,23 @@ class Conforming:
         """Sorted keys min * (GHOST + 1) + max of the subsegments' ends (for protected insertion)."""
         k = np.int64(self.tz.inf + 1)
         return np.sort(np.minimum(self.su, self.sv) * k + np.maximum(self.su, self.sv))
+
+    def _facets_of_point(self, x):
+        if self.kind[x] == IN_FACET:
+            return [int(self.ident[x])]
+        if self.kind[x] == ON_EDGE:
+            return self.edge_tri[self.ident[x]].tolist()
+        return self.vt_items[self.vt_start[x]:self.vt_start[x + 1]].tolist()
+
+    def _sharp(self, facets, x):
+        """True when surface point x lies on a facet that meets one of ``facets`` (at a shared input vertex) at
+        an angle below 90 degrees (normals more than 90 degrees apart): its encroachment is not split eagerly,
+        which near small input angles would never end (recovery still makes the pieces present)."""
+        for g in self._facets_of_point(x):
+            for f in facets:
+                if f != g and np.intersect1d(self.T[f], self.T[g]).size and self.unit[f] @ self.unit[g] < -1e-9:
+                    return True
+        return False
 
     def split_faces(self, rows):
         """Split subfacets rows (facet, a, b, c) by ``facet_splits`` (a row with c = -1 names the subsegment
@@ -723,6 +758,7 @@ class Conforming:
             added += len(new)
             self.insert(new)
             self.recover()
+            self.classify()
         raise MeshError(f"Splitting encroached boundary pieces did not finish in {max_rounds} rounds.")
 
     # -- classification ----------------------------------------------------------------------

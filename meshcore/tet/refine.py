@@ -6,7 +6,7 @@ A tetrahedron of the material is bad when its radius-edge ratio R / l_min
 (circumradius over shortest edge) exceeds the bound B, or when it is too
 large: its circumradius exceeds that of the regular tetrahedron of edge h,
 h sqrt(6) / 4 (h a number, or a callable h(points) evaluated at the
-circumcentres).  Rounds, worst ratio first:
+centroids).  Rounds, worst ratio first:
 
 - the circumcentre of each bad tetrahedron is inserted by protected
   Bowyer-Watson (``tet.insertion``): the cavity grows from the tetrahedron
@@ -104,7 +104,7 @@ def bad_tetrahedra(conf, radius_edge, size):
         return np.zeros((0, 5), dtype=np.int64), 0, 0
     C, R, lmin = tet_measures(conf.tz.P, T)
     ratio = R / lmin
-    big = R > _radius_limit(size, C)
+    big = R > _radius_limit(size, conf.tz.P[T].mean(axis=1))  # the size at the centroid: always inside
     bad = (ratio > radius_edge) | big
     idx = np.flatnonzero(bad)
     idx = idx[np.argsort(-ratio[idx], kind="stable")]

@@ -1,0 +1,337 @@
+"""The Delaunay tetrahedral mesher (meshcore.tet.mesher): exact positive volumes, conformity, a boundary that is the
+input surface refined (every input triangle covered exactly by boundary triangles lying in it), the input's volume,
+the radius-edge bound, the Delaunay property before improvement, classification, and the error paths."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
+from meshcore import CellBlock, Mesh, MeshError, validity
+from meshcore.predicates import insphere, orient3d
+from meshcore.progress import Cancelled, Progress
+from meshcore.tet.mesher import delaunay_mesh
+from meshcore.tet.refine import REGULAR_RADIUS, tet_measures
+from meshcore.tet.slivers import qualities
+from test_stuffing import cube, enclosed_volume, icosphere, torus
+
+# -- input surfaces, outward triangles ----------------------------------------------------------
+
+
+def octahedron(r=1.0):
+    P = np.array([[r, 0, 0], [-r, 0, 0], [0, r, 0], [0, -r, 0], [0, 0, r], [0, 0, -r]], float)
+    F = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+    return Mesh(P, [CellBlock("triangle", np.array(F))])
+
+
+def voxels(cells, scale=(1.0, 1.0, 1.0)):
+    """The outward boundary of a union of unit cubes (i, j, k), each square face cut into two triangles."""
+    cells = {tuple(c) for c in cells}
+    ids, P, F = {}, [], []
+
+    def node(x):
+        if x not in ids:
+            ids[x] = len(P)
+            P.append(np.array(x, float) * scale)
+        return ids[x]
+
+    for c in cells:
+        for axis in range(3):
+            for side in (0, 1):
+                nb = list(c)
+                nb[axis] += 1 if side else -1
+                if tuple(nb) in cells:
+                    continue
+                b, d = (axis + 1) % 3, (axis + 2) % 3
+                q = []
+                for db, dd in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                    x = list(c)
+                    x[axis] += side
+                    x[b] += db
+                    x[d] += dd
+                    q.append(node(tuple(x)))
+                if not side:
+                    q = q[::-1]
+                F += [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]
+    return Mesh(np.array(P), [CellBlock("triangle", np.array(F))])
+
+
+def l_shape():
+    return voxels([(0, 0, 0), (1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1)])
+
+
+def thin_plate():
+    return voxels([(i, j, 0) for i in range(3) for j in range(3)], scale=(1.0, 1.0, 0.5))
+
+
+def nested(inner_outward=False):
+    """A cube [0, 3]^3 with the cube [1, 2]^3 hollowed out (the inner shell faces into the cavity unless asked)."""
+    outer = cube(0.0, 3.0, n=2)
+    inner = cube(1.0, 2.0, n=1)
+    T = inner.cells[0].data
+    if not inner_outward:
+        T = T[:, ::-1]
+    n = len(outer.points)
+    return Mesh(np.vstack([outer.points, inner.points]),
+                [CellBlock("triangle", np.vstack([outer.cells[0].data, T + n]))])
+
+
+def schoenhardt(twist=30.0):
+    """Schönhardt's twisted prism, each side quadrilateral folded along its reflex diagonal: no tetrahedralisation
+    of its six vertices exists."""
+    ang = np.radians([90, 210, 330])
+    a = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(3)])
+    tw = ang + np.radians(twist)
+    b = np.column_stack([np.cos(tw), np.sin(tw), np.ones(3) * 1.5])
+    P = np.vstack([a, b])
+    centre = P.mean(axis=0)
+    F = [[0, 2, 1], [3, 4, 5]]
+    for i in range(3):
+        j = (i + 1) % 3
+        ai, aj, bi, bj = i, j, 3 + i, 3 + j
+        # the diagonal ai-bj is convex when bi lies on the centre's side of the plane (ai, aj, bj)
+        n = np.cross(P[aj] - P[ai], P[bj] - P[ai])
+        convex = np.dot(P[bi] - P[ai], n) * np.dot(centre - P[ai], n) > 0
+        F += [[ai, aj, bi], [aj, bj, bi]] if convex else [[ai, aj, bj], [ai, bj, bi]]
+    return Mesh(P, [CellBlock("triangle", np.array(F))])
+
+
+def rotated(mesh, angles):
+    a, b, c = angles
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    Rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return Mesh(mesh.points @ (Rz @ Ry @ Rx).T + 0.1, [CellBlock("triangle", mesh.cells[0].data)])
+
+
+# -- properties of a correct mesh -------------------------------------------------------------------
+
+
+@njit(cache=False)
+def _not_positive(P, T):
+    bad = 0
+    for t in range(T.shape[0]):
+        a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
+        if orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                    P[d, 0], P[d, 1], P[d, 2]) >= 0.0:  # orient3d < 0 is positive volume in VTK's order
+            bad += 1
+    return bad
+
+
+@njit(cache=False)
+def _inside_circumspheres(P, T):
+    """How many (tetrahedron, node) pairs have the node strictly inside the circumsphere (exact insphere)."""
+    bad = 0
+    for t in range(T.shape[0]):
+        a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
+        for p in range(P.shape[0]):
+            # insphere is positive inside for orient3d > 0: swap a and b of the VTK-positive tetrahedron
+            if insphere(P[b, 0], P[b, 1], P[b, 2], P[a, 0], P[a, 1], P[a, 2], P[c, 0], P[c, 1], P[c, 2],
+                        P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0:
+                bad += 1
+    return bad
+
+
+def volumes(P, T):
+    a, b, c, d = (P[T[:, i]] for i in range(4))
+    return np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
+
+
+def covers_input(mesh, surface, tol=1e-9, facing=None):
+    """Every boundary triangle lies in one input triangle, facing the same way (or the opposite where ``facing`` is
+    -1: a cavity shell given facing the material), and the boundary triangles in each input triangle sum to its
+    area."""
+    P, tris = mesh.points, mesh.cells_of("triangle")
+    S, F = surface.points, surface.cells[0].data
+    scale = np.ptp(S, axis=0).max()
+    A, B, C = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
+    nrm = np.cross(B - A, C - A)
+    area_in = 0.5 * np.linalg.norm(nrm, axis=1)
+    unit = nrm / (2 * area_in)[:, None]
+    owner = np.full(len(tris), -1)
+    for k, t in enumerate(tris):
+        X = P[t]
+        d = np.abs(np.einsum("fj,vfj->vf", unit, X[:, None, :] - A[None]))  # (3, faces) distances to planes
+        ok = (d < tol * scale).all(axis=0)
+        for f in np.flatnonzero(ok):
+            # barycentric coordinates of the three vertices in input triangle f
+            M = np.column_stack([B[f] - A[f], C[f] - A[f]])
+            lam, *_ = np.linalg.lstsq(M, (X - A[f]).T, rcond=None)
+            if (lam >= -tol).all() and (lam.sum(axis=0) <= 1 + tol).all():
+                owner[k] = f
+                break
+    assert (owner >= 0).all(), f"{np.count_nonzero(owner < 0)} boundary triangles lie in no input triangle"
+    n_out = np.cross(P[tris[:, 1]] - P[tris[:, 0]], P[tris[:, 2]] - P[tris[:, 0]])
+    way = np.ones(len(F)) if facing is None else facing
+    assert (np.einsum("ij,ij->i", n_out, unit[owner]) * way[owner] > 0).all(), "a boundary triangle faces the wrong way"
+    area_out = np.bincount(owner, 0.5 * np.linalg.norm(n_out, axis=1), minlength=len(F))
+    assert area_out == pytest.approx(area_in, rel=1e-9, abs=1e-12 * scale ** 2)
+
+
+def check_mesh(mesh, surface, volume=None, facing=None):
+    """Everything a correct mesh of ``surface``'s solid satisfies, whatever the shape."""
+    P = mesh.points
+    tets = mesh.cells_of("tetra")
+    tris = mesh.cells_of("triangle")
+    assert len(tets) and len(tris)
+    rep = validity.check(mesh)
+    assert rep.valid, rep.summary()
+    assert _not_positive(P, tets) == 0
+    # conformity: a face is shared by two tetrahedra or lies on the boundary, and the boundary is the faces used once
+    Fc = np.sort(tets[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3), axis=1)
+    faces, counts = np.unique(Fc, axis=0, return_counts=True)
+    assert counts.max() == 2
+    once = {tuple(f) for f in faces[counts == 1].tolist()}
+    assert once == {tuple(f) for f in np.sort(tris, axis=1).tolist()} and len(once) == len(tris)
+    # closed and consistently oriented: every directed edge once, its reverse once
+    E = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    directed = {tuple(e) for e in E.tolist()}
+    assert len(directed) == len(E) and all((b, a) in directed for a, b in directed)
+    vol = volumes(P, tets).sum()
+    enclosed = np.einsum("ij,ij->i", P[tris[:, 0]], np.cross(P[tris[:, 1]], P[tris[:, 2]])).sum() / 6.0
+    assert enclosed == pytest.approx(vol, rel=1e-9)
+    assert vol == pytest.approx(enclosed_volume(surface) if volume is None else volume, rel=1e-9)
+    covers_input(mesh, surface, facing=facing)
+    # classification: boundary nodes on model faces, the others in the region
+    on = np.zeros(len(P), bool)
+    on[tris.ravel()] = True
+    assert (mesh.point_entity[on, 0] == 2).all() and (mesh.point_entity[~on, 0] == 3).all()
+    assert (mesh.cells[0].entity >= 1).all() and (mesh.cells[1].entity >= 1).all()
+    return vol
+
+
+def check_bound(mesh, B):
+    _, R, lmin = tet_measures(mesh.points, mesh.cells_of("tetra"))
+    return int(np.count_nonzero(R / lmin > B * (1 + 1e-9)))
+
+
+# -- the tests ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["cube", "octahedron", "icosphere", "torus", "l_shape", "thin_plate"])
+def test_shapes(name):
+    s = {"cube": lambda: cube(n=2), "octahedron": octahedron, "icosphere": lambda: icosphere(2),
+         "torus": lambda: torus(nu=24, nv=12), "l_shape": l_shape, "thin_plate": thin_plate}[name]()
+    mesh, rep = delaunay_mesh(s, improve=False)
+    check_mesh(mesh, s)
+    # the radius-edge bound holds everywhere (no input angle is small here) and the mesh is Delaunay
+    assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
+    if len(mesh.points) < 1500:
+        assert _inside_circumspheres(mesh.points, mesh.cells_of("tetra")) == 0
+    better, rep2 = delaunay_mesh(s)
+    check_mesh(better, s)
+    assert rep2.min_dihedral >= rep.min_dihedral
+    assert qualities(better.points, better.cells_of("tetra")).min() == pytest.approx(rep2.min_dihedral)
+
+
+def test_improvement_lifts_the_smallest_angle():
+    s = icosphere(2)
+    raw, r0 = delaunay_mesh(s, improve=False)
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s)
+    assert r0.min_dihedral < 5.0 and rep.min_dihedral > 15.0
+    q0 = qualities(raw.points, raw.cells_of("tetra"))
+    q1 = qualities(mesh.points, mesh.cells_of("tetra"))
+    assert np.count_nonzero(q1 < 10) < np.count_nonzero(q0 < 10)
+    # the boundary is the same surface: improvement moves no boundary node and flips no boundary face
+    b0 = {tuple(sorted(map(tuple, raw.points[t].round(12).tolist()))) for t in raw.cells_of("triangle")}
+    b1 = {tuple(sorted(map(tuple, mesh.points[t].round(12).tolist()))) for t in mesh.cells_of("triangle")}
+    assert b0 == b1
+
+
+def test_cavity_and_regions():
+    for outward in (False, True):
+        s = nested(outward)
+        mesh, rep = delaunay_mesh(s)
+        facing = np.ones(len(s.cells[0]))
+        facing[len(cube(0.0, 3.0, n=2).cells[0]):] = -1 if outward else 1
+        vol = check_mesh(mesh, s, volume=27.0 - 1.0, facing=facing)
+        assert vol == pytest.approx(26.0, rel=1e-12)
+        assert (mesh.cells[0].entity == 1).all()  # the material between the shells is region 1 (shell 0 + 1)
+        # boundary triangles of the outer shell carry 1, of the inner 2; the inner ones face into the cavity
+        tris, ent = mesh.cells[1].data, mesh.cells[1].entity
+        c = mesh.points[tris].mean(axis=1)
+        inner = (np.abs(c - 1.5) <= 0.5 + 1e-12).all(axis=1)
+        assert (ent[inner] == 2).all() and (ent[~inner] == 1).all()
+        n = np.cross(mesh.points[tris[:, 1]] - mesh.points[tris[:, 0]], mesh.points[tris[:, 2]] - mesh.points[tris[:, 0]])
+        assert (np.einsum("ij,ij->i", n[inner], c[inner] - 1.5) < 0).all()
+
+
+def test_two_solids_one_inside_the_others_cavity():
+    outer = nested()
+    core = cube(1.25, 1.75, n=1)
+    n = len(outer.points)
+    s = Mesh(np.vstack([outer.points, core.points]),
+             [CellBlock("triangle", np.vstack([outer.cells[0].data, core.cells[0].data + n]))])
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s, volume=26.0 + 0.125)
+    ent = mesh.cells[0].entity
+    assert set(np.unique(ent)) == {1, 3}  # shells 0 and 2 bound material, shell 1 a cavity
+    assert volumes(mesh.points, mesh.cells[0].data[ent == 3]).sum() == pytest.approx(0.125, rel=1e-12)
+
+
+def test_schoenhardt_needs_steiner_points():
+    s = schoenhardt()
+    hull_volume = 1.5 * 3 * np.sqrt(3) / 4  # more than the polyhedron: it is not convex
+    assert enclosed_volume(s) < hull_volume - 0.05
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s)
+    assert rep.surface_steiner > 0
+    with pytest.raises(MeshError, match="keep_surface"):
+        delaunay_mesh(s, keep_surface=True)
+
+
+def test_keep_surface_when_the_surface_is_delaunay():
+    s = icosphere(2)
+    mesh, rep = delaunay_mesh(s, keep_surface=True)
+    check_mesh(mesh, s)
+    assert rep.surface_steiner == 0 and len(mesh.cells[1]) == len(s.cells[0])
+
+
+def test_size_field():
+    s = cube(n=1)
+    for size in (0.3, lambda X: 0.2 + 0.2 * np.abs(X[:, 0])):
+        mesh, rep = delaunay_mesh(s, size=size, improve=False)
+        check_mesh(mesh, s)
+        T = mesh.cells_of("tetra")
+        _, R, _ = tet_measures(mesh.points, T)
+        G = mesh.points[T].mean(axis=1)  # the size is read at the centroid
+        h = size(G) if callable(size) else size
+        assert (R <= h * REGULAR_RADIUS * (1 + 1e-9)).all()
+        assert check_bound(mesh, 1.4) == 0
+
+
+def test_input_classification_is_kept():
+    s = cube(n=1)
+    T = s.cells[0].data
+    P = s.points
+    top = np.isclose(P[T].mean(axis=1)[:, 2], 1.0)
+    s = Mesh(P, [CellBlock("triangle", T, np.where(top, 7, 3))])
+    mesh, _ = delaunay_mesh(s, size=0.4)
+    tri, ent = mesh.cells[1].data, mesh.cells[1].entity
+    on_top = np.isclose(mesh.points[tri].mean(axis=1)[:, 2], 1.0)
+    assert (ent[on_top] == 7).all() and (ent[~on_top] == 3).all()
+    assert set(np.unique(mesh.point_entity[:, 0])) == {2, 3}
+
+
+def test_errors():
+    with pytest.raises(MeshError, match="at least 1"):
+        delaunay_mesh(cube(n=1), radius_edge=0.9)
+    open_box = Mesh(cube(n=1).points, [CellBlock("triangle", cube(n=1).cells[0].data[:-1])])
+    with pytest.raises(MeshError, match="not closed"):
+        delaunay_mesh(open_box)
+    p = Progress()
+    p.cancel()
+    with pytest.raises(Cancelled):
+        delaunay_mesh(cube(n=1), progress=p)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.tuples(*[st.floats(0.0, 2 * np.pi)] * 3), st.sampled_from(["cube", "l_shape", "schoenhardt"]))
+def test_rotated_inputs(angles, name):
+    """Off the axes the coplanar input triangles and the Steiner points on them are coplanar only up to rounding."""
+    base = {"cube": lambda: cube(n=1), "l_shape": l_shape, "schoenhardt": schoenhardt}[name]()
+    s = rotated(base, angles)
+    mesh, rep = delaunay_mesh(s, size=0.6)
+    check_mesh(mesh, s)
