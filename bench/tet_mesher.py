@@ -1,0 +1,91 @@
+"""The Delaunay tetrahedral mesher against TetGen on the same closed surfaces and the same radius-edge bound.
+
+    python bench/tet_mesher.py [--bound 1.4] [--repeat 1] [--shapes cube,sphere,torus,lshape,cavity]
+
+meshcore: ``meshcore.tet.mesher.delaunay_mesh(surface, radius_edge=B, size=h)`` after a warm-up call (numba
+compiled or loaded from its cache).  TetGen: the ``tetgen`` package (TetGen 1.6 through pyvista's wrapper),
+``tetrahedralize(switches="pq{B}Q")`` plus ``a{V}`` with V = h^3 / (6 sqrt 2), the regular tetrahedron's volume,
+when a size is given (TetGen bounds volumes, meshcore circumradii: the sizes are comparable, not equal).  Both
+measured in this process, best of ``--repeat``.  Reported per mesher: tetrahedra, tetrahedra whose smallest
+dihedral angle is below 10 degrees, the smallest dihedral angle, seconds; and meshcore over TetGen for the
+count below 10 degrees and the seconds.  Writes bench/out/tet_mesher.json.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from test_stuffing import cube, icosphere, torus  # noqa: E402
+from test_tet_mesher import l_shape, nested  # noqa: E402
+
+from meshcore.tet.mesher import delaunay_mesh  # noqa: E402
+from meshcore.tet.slivers import qualities  # noqa: E402
+
+SHAPES = {
+    "cube": (lambda: cube(n=4), 0.15),
+    "sphere": (lambda: icosphere(3), None),
+    "torus": (lambda: torus(nu=32, nv=16), None),
+    "lshape": (l_shape, 0.3),
+    "cavity": (nested, 0.4),
+}
+
+
+def stats(P, T):
+    q = qualities(np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(T, dtype=np.int64))
+    return len(T), int(np.count_nonzero(q < 10.0)), float(q.min())
+
+
+def run_tetgen(s, B, h):
+    import tetgen
+
+    sw = f"pq{B}Q" + (f"a{h ** 3 / (6 * 2 ** 0.5):.6g}" if h else "")
+    t = time.perf_counter()
+    g = tetgen.TetGen(np.asarray(s.points, dtype=np.float64), np.asarray(s.cells[0].data, dtype=np.int32))
+    out = g.tetrahedralize(switches=sw)
+    sec = time.perf_counter() - t
+    return out[0], out[1], sec, sw
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bound", type=float, default=1.4)
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--shapes", default=",".join(SHAPES))
+    args = ap.parse_args()
+    delaunay_mesh(cube(n=1), args.bound)  # warm-up
+    rows = []
+    for name in args.shapes.split(","):
+        make, h = SHAPES[name]
+        s = make()
+        best, best_tg = np.inf, np.inf
+        for _ in range(args.repeat):
+            t = time.perf_counter()
+            mesh, rep = delaunay_mesh(s, args.bound, size=h)
+            best = min(best, time.perf_counter() - t)
+            X, T, sec, sw = run_tetgen(s, args.bound, h)
+            best_tg = min(best_tg, sec)
+        n, bad, dmin = stats(mesh.points, mesh.cells_of("tetra"))
+        n2, bad2, dmin2 = stats(X, T)
+        row = dict(shape=name, triangles=len(s.cells[0]), size=h, bound=args.bound, switches=sw,
+                   meshcore=dict(tetrahedra=n, below_10=bad, min_dihedral=round(dmin, 2), seconds=round(best, 3),
+                                 surface_steiner=rep.surface_steiner, above_bound=rep.above_bound),
+                   tetgen=dict(tetrahedra=n2, below_10=bad2, min_dihedral=round(dmin2, 2), seconds=round(best_tg, 3)),
+                   below_10_ratio=round(bad / bad2, 3) if bad2 else None, time_ratio=round(best / best_tg, 2))
+        rows.append(row)
+        print(f"{name:7s} meshcore {n:>8,} tets {bad:>5} <10deg min {dmin:6.2f} {best:7.2f} s | "
+              f"TetGen {n2:>8,} tets {bad2:>5} <10deg min {dmin2:6.2f} {best_tg:7.2f} s | time x{best / best_tg:.1f}")
+    out = ROOT / "bench" / "out"
+    out.mkdir(exist_ok=True)
+    (out / "tet_mesher.json").write_text(json.dumps(rows, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
