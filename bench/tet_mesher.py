@@ -1,6 +1,6 @@
 """The Delaunay tetrahedral mesher against TetGen on the same closed surfaces and the same radius-edge bound.
 
-    python bench/tet_mesher.py [--bound 1.4] [--repeat 1] [--shapes cube,sphere,torus,lshape,cavity]
+    python bench/tet_mesher.py [--bound 1.4] [--repeat 1] [--shapes cube,sphere,torus,lshape,cavity] [--gabriel]
 
 meshcore: ``meshcore.tet.mesher.delaunay_mesh(surface, radius_edge=B, size=h)`` after a warm-up call (numba
 compiled or loaded from its cache).  TetGen: the ``tetgen`` package (TetGen 1.6 through pyvista's wrapper),
@@ -59,6 +59,7 @@ def main():
     ap.add_argument("--bound", type=float, default=1.4)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--shapes", default=",".join(SHAPES))
+    ap.add_argument("--gabriel", action="store_true", help="meshcore splits every encroached boundary piece")
     args = ap.parse_args()
     delaunay_mesh(cube(n=1), args.bound)  # warm-up
     rows = []
@@ -68,13 +69,13 @@ def main():
         best, best_tg = np.inf, np.inf
         for _ in range(args.repeat):
             t = time.perf_counter()
-            mesh, rep = delaunay_mesh(s, args.bound, size=h)
+            mesh, rep = delaunay_mesh(s, args.bound, size=h, gabriel=args.gabriel)
             best = min(best, time.perf_counter() - t)
             X, T, sec, sw = run_tetgen(s, args.bound, h)
             best_tg = min(best_tg, sec)
         n, bad, dmin = stats(mesh.points, mesh.cells_of("tetra"))
         n2, bad2, dmin2 = stats(X, T)
-        row = dict(shape=name, triangles=len(s.cells[0]), size=h, bound=args.bound, switches=sw,
+        row = dict(shape=name, triangles=len(s.cells[0]), size=h, bound=args.bound, switches=sw, gabriel=args.gabriel,
                    meshcore=dict(tetrahedra=n, below_10=bad, min_dihedral=round(dmin, 2), seconds=round(best, 3),
                                  surface_steiner=rep.surface_steiner, above_bound=rep.above_bound),
                    tetgen=dict(tetrahedra=n2, below_10=bad2, min_dihedral=round(dmin2, 2), seconds=round(best_tg, 3)),
@@ -84,7 +85,7 @@ def main():
               f"TetGen {n2:>8,} tets {bad2:>5} <10deg min {dmin2:6.2f} {best_tg:7.2f} s | time x{best / best_tg:.1f}")
     out = ROOT / "bench" / "out"
     out.mkdir(exist_ok=True)
-    (out / "tet_mesher.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (out / ("tet_mesher_gabriel.json" if args.gabriel else "tet_mesher.json")).write_text(json.dumps(rows, indent=1) + "\n")
 
 
 if __name__ == "__main__":

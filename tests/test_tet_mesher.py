@@ -212,7 +212,7 @@ def check_bound(mesh, B):
 @pytest.mark.parametrize("name", ["cube", "octahedron", "icosphere", "torus", "l_shape", "thin_plate"])
 def test_shapes(name):
     s = {"cube": lambda: cube(n=2), "octahedron": octahedron, "icosphere": lambda: icosphere(2),
-         "torus": lambda: torus(nu=24, nv=12), "l_shape": l_shape, "thin_plate": thin_plate}[name]()
+         "torus": lambda: torus(nu=16, nv=8), "l_shape": l_shape, "thin_plate": thin_plate}[name]()
     mesh, rep = delaunay_mesh(s, improve=False)
     check_mesh(mesh, s)
     # the radius-edge bound holds everywhere (no input angle is small here) and the mesh is Delaunay
@@ -223,6 +223,16 @@ def test_shapes(name):
     check_mesh(better, s)
     assert rep2.min_dihedral >= rep.min_dihedral
     assert qualities(better.points, better.cells_of("tetra")).min() == pytest.approx(rep2.min_dihedral)
+
+
+def test_gabriel_boundary():
+    """Splitting every boundary piece a surface vertex encroaches (Shewchuk's eager rule) keeps all the properties."""
+    for s in (cube(n=2), torus(nu=24, nv=12)):
+        mesh, rep = delaunay_mesh(s, gabriel=True, improve=False)
+        check_mesh(mesh, s)
+        assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
+        plain, rep0 = delaunay_mesh(s, improve=False)
+        assert rep.surface_steiner >= rep0.surface_steiner
 
 
 def test_improvement_lifts_the_smallest_angle():

@@ -9,8 +9,8 @@ variant; docs/tet_mesher.md):
    kernel, kept alive by ``tet.insertion``);
 2. recover the boundary with Steiner points on the surface until every input
    edge and triangle is a union of mesh edges and faces, split subsegments
-   and subfacets that surface points encroach, flood the regions
-   (``tet.recover``);
+   and (with ``gabriel``) subfacets that surface points encroach, flood the
+   regions (``tet.recover``);
 3. refine: circumcentres of tetrahedra with radius-edge ratio above
    ``radius_edge`` or larger than ``size`` (``tet.refine``);
 4. improve: 2-3 and 3-2 flips and smoothing by the smallest dihedral angle
@@ -84,7 +84,7 @@ class DelaunayReport:
 
 
 def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_surface: bool = False,
-                  progress=None, improve: bool = True, max_points: int = 5_000_000):
+                  progress=None, improve: bool = True, max_points: int = 5_000_000, gabriel: bool = False):
     """Tetrahedral mesh of the solid a closed triangle surface bounds; see the module docstring.
 
     - ``radius_edge``: the bound B on circumradius / shortest edge (TetGen's -q), at least 1;
@@ -93,7 +93,9 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     - ``keep_surface``: add no point on the surface (TetGen's -Y); works when the input triangles are
       faces of the Delaunay tetrahedralisation of the vertices, else a MeshError says so;
     - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
-    - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra).
+    - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra);
+    - ``gabriel``: also split every subsegment and subfacet a surface vertex encroaches, before refinement and
+      each round (Shewchuk's eager rule): better angles at the boundary, about 2-3 times the tetrahedra.
     Returns (Mesh, DelaunayReport).
     """
     B = check_bound(radius_edge)
@@ -106,11 +108,12 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     t = time.perf_counter()
     conf.recover()
     conf.classify()
-    if not keep_surface:
+    if gabriel and not keep_surface:
         conf.unencroach()
     times["recover"] = time.perf_counter() - t
     t = time.perf_counter()
-    st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points)
+    st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points,
+                gabriel=gabriel)
     times["refine"] = time.perf_counter() - t
     T, _, reg = conf.material()
     tri, facet = conf.boundary()

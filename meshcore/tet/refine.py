@@ -113,13 +113,15 @@ def bad_tetrahedra(conf, radius_edge, size):
 
 
 def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds: int = 100,
-           max_points: int = 5_000_000) -> RefineStats:
-    """Refine ``conf`` (a recovered, classified ``tet.recover.Conforming``) in place; see the module docstring."""
+           max_points: int = 5_000_000, gabriel: bool = False) -> RefineStats:
+    """Refine ``conf`` (a recovered, classified ``tet.recover.Conforming``) in place; see the module docstring.
+    ``gabriel``: before each round also split every boundary piece a surface vertex encroaches
+    (``Conforming.unencroach``): a finer surface and better angles next to it, for more tetrahedra and time."""
     B = check_bound(radius_edge)
     st = RefineStats(log=[])
     for rnd in range(max_rounds):
         split = 0
-        if not conf.keep_surface:
+        if gabriel and not conf.keep_surface:
             split = conf.unencroach()
             st.subfacet_splits += split
             if split:
