@@ -28,10 +28,20 @@ union of its edges and faces.
   coplanarity: every vertex is a corner of F, on an edge of F or inside F, and
   not all three lie on one edge of F.
 
-Every split makes the pieces smaller; rounds are capped (``MAX_ROUNDS``) and
-so are the Steiner points (``max_steiner``): past either the recovery stops
-with a MeshError saying so (very small input angles can make conforming
-recovery endless).
+Every split makes the pieces smaller; rounds are capped (``MAX_ROUNDS``), so
+are the Steiner points (``max_steiner``) and the rounds one input triangle may
+stay unrecovered (``STUCK_ROUNDS``): past any the recovery stops with a
+MeshError saying so (very small input angles can make conforming recovery
+endless; rounding on coplanar input triangles can hide one).  Batches of split
+points are thinned (``_thin``) so that no two land closer than half their
+pieces' radius.  ``unencroach`` (the mesher's ``gabriel`` option) also splits
+every piece a surface vertex of the material encroaches.
+
+Faces are counted from the material side only: a tetrahedron whose four
+vertices lie in one plane of the input (a group of coplanar input triangles)
+is flat up to the rounding of Steiner points; such tetrahedra are walls for the
+flood and belong to no region, and a facet's faces are those seen from a
+non-flat tetrahedron on its material side.
 
 Classification floods the tetrahedra from the ghosts (outside) without
 crossing a recovered face; every other component takes its region from one
@@ -573,7 +583,7 @@ class Conforming:
         return ids
 
     def insert(self, ids):
-        """Free insertion of new surface points; a point equal to an existing one is dropped from the labels."""
+        """Free insertion of new surface points, counted against ``max_steiner`` (a MeshError past it)."""
         if self.keep_surface and len(ids):
             raise MeshError("Internal error: a surface point was to be added in keep-surface mode.")
         if not len(ids):
@@ -675,10 +685,11 @@ class Conforming:
         raise MeshError(f"Boundary recovery did not finish in {MAX_ROUNDS} rounds of Steiner points.")
 
     def encroached(self):
-        self._label(np.zeros(0, dtype=np.int64), 0, 0)
         """(subsegments, subfacet rows (facet, a, b, c)) whose diametral / equatorial ball holds a surface
-        vertex of a material tetrahedron at it strictly (regions must be classified).  In a Delaunay tetrahedralisation it is enough to test the vertices of the tetrahedra at the
-        edge (the apexes of the face): a ball holding some vertex holds one of those."""
+        vertex of a material tetrahedron at it strictly (regions must be classified), but not from across a
+        sharp input angle (``_sharp``).  In a Delaunay tetrahedralisation it is enough to test the vertices of
+        the tetrahedra at the edge (the apexes of the face): a ball holding some vertex holds one of those."""
+        self._label(np.zeros(0, dtype=np.int64), 0, 0)
         tz = self.tz
         nt = tz.ctr[0]
         T4 = tz.tet[: 4 * nt].reshape(nt, 4)
