@@ -43,7 +43,7 @@ class QualitySettings:
 
 
 METHODS = [
-    ("DELAUNAY", "Delaunay", "Triangles: constrained Delaunay triangulation refined to the angle and size bounds (Ruppert, Chew, off-centres)"),
+    ("DELAUNAY", "Delaunay", "Constrained Delaunay refined to the bounds: triangles (Ruppert, Chew, off-centres) or tetrahedra (boundary recovery, radius-edge refinement, sliver removal)"),
     ("FRONTAL", "Frontal-Delaunay", "Triangles: points placed on the advancing front (Rebay), near-equilateral triangles"),
     ("QUADTREE", "Quadtree", "Triangles: a balanced quadtree cut by the boundary, cells split by templates (Yerry-Shephard)"),
     ("ADVANCING_FRONT", "Advancing Front", "Triangles: grown inwards from the boundary edges (Lohner, Lo, Peraire)"),
@@ -55,9 +55,8 @@ ELEMENT_TYPES = [
 ]
 # the methods each element type offers: the panel's name -> meshcore.api's
 PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
-# tetrahedra (api.volume_mesh).  The tetrahedral Delaunay mesher joins here as "DELAUNAY": "delaunay"; the
-# operator already passes its radius_edge (operators.volume_options) and the panel already draws it.
-VOLUME_METHOD = {"OCTREE": "octree"}
+# tetrahedra (api.volume_mesh); the operator passes radius_edge to "delaunay" (operators.volume_options)
+VOLUME_METHOD = {"DELAUNAY": "delaunay", "OCTREE": "octree"}
 TRI_METHODS = tuple(PLANAR_METHOD)
 TET_METHODS = tuple(VOLUME_METHOD)
 
@@ -91,8 +90,8 @@ class GenerateSettings:
     radius_edge: FloatProperty(
         name="Radius-Edge Ratio",
         description="Largest circumradius over shortest edge of a tetrahedron (Delaunay refinement of tetrahedra)",
-        default=2.0,
-        min=1.2,
+        default=1.4,
+        min=1.0,
         max=10.0,
     )
 

@@ -15,7 +15,7 @@ from .domain import PlanarDomain
 from .errors import MeshError
 
 PLANAR_METHODS = ("delaunay", "frontal", "quadtree", "aft")
-VOLUME_METHODS = ("octree",)
+VOLUME_METHODS = ("delaunay", "octree")
 DEFAULT_MIN_ANGLE = 20.0
 
 
@@ -160,33 +160,50 @@ def enforce_angle(mesh, domain: PlanarDomain, min_angle: float, keep_boundary: b
                  "smaller input angles).")
 
 
-def volume_mesh(surface, method: str = "octree", size=None, progress=None):
+def volume_mesh(surface, method: str = "octree", size=None, progress=None, radius_edge=None, keep_surface=False):
     """Tetrahedralise the solid a closed surface mesh bounds.
 
     - ``method``: "octree" (isosurface stuffing on a body-centred cubic lattice, ``tet.stuffing``: dihedral
-      angles within the paper's 10.7-164.8 degrees, as tested; uniform lattice so far);
-    - ``size``: the lattice spacing (None: the surface's bounding-box diagonal / 20).
+      angles within the paper's 10.7-164.8 degrees, as tested; uniform lattice so far) or "delaunay"
+      (``tet.mesher.delaunay_mesh``: boundary recovery with Steiner points on the surface, Delaunay refinement
+      to the radius-edge bound, sliver removal; every input triangle is a union of boundary faces);
+    - ``size``: octree: the lattice spacing (None: the bounding-box diagonal / 20); delaunay: the largest
+      edge wanted (None: the quality bound alone);
+    - ``radius_edge`` (delaunay): circumradius over shortest edge, default 1.4 (TetGen's -q), at least 1;
+    - ``keep_surface`` (delaunay): no point added on the surface (TetGen's -Y), refused with one sentence when
+      the surface's triangles are not faces of its vertices' Delaunay tetrahedralisation.
     The surface is checked first (``tet.surface.closed_surface``); an open, non-manifold, misoriented or
-    self-intersecting one is a MeshError naming the first defect.  Returns (mesh, report dict).
+    self-intersecting one is a MeshError naming the first defect.  Each material region (nested shells) is
+    the tetrahedra's entity and "region" cell data; boundary triangles are grouped by input entity or shell.
+    Returns (mesh, report dict).
     """
     from .progress import Progress
 
     if method not in VOLUME_METHODS:
         raise MeshError(f"Unknown volume method '{method}'; choose one of {', '.join(VOLUME_METHODS)}.")
+    if method != "delaunay" and (radius_edge is not None or keep_surface):
+        raise MeshError("The radius-edge bound and keeping the surface apply to the delaunay volume method.")
     progress = progress or Progress()
     progress.update("surface check", 0.0)
-    from .tet.stuffing import stuffing
-
-    progress.update(method, 0.1)
     t = time.perf_counter()
-    mesh, rep = stuffing(surface, size=size)
+    if method == "delaunay":
+        from .tet.mesher import delaunay_mesh
+
+        mesh, rep = delaunay_mesh(surface, radius_edge=1.4 if radius_edge is None else radius_edge, size=size,
+                                  keep_surface=bool(keep_surface), progress=progress.span(0.05, 0.95, method))
+    else:
+        from .tet.stuffing import stuffing
+
+        progress.update(method, 0.1)
+        mesh, rep = stuffing(surface, size=size)
     seconds = time.perf_counter() - t
     progress.update("done", 1.0)
+    times = dict(getattr(rep, "times", None) or {method: seconds})
     return mesh, {
         "method": method,
         "points": mesh.n_points,
         "tetrahedra": len(mesh.cells_of("tetra")),
         "boundary_triangles": len(mesh.cells_of("triangle")),
-        "times": {method: seconds},
+        "times": times,
         "input": rep.summary() if hasattr(rep, "summary") else [],
     }

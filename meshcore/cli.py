@@ -5,8 +5,8 @@
     python -m meshcore mesh IN -o OUT [--method delaunay|frontal|quadtree|aft] [--min-angle DEG] [--max-area A]
                                       [--size H] [--keep-boundary] [--smooth] [--conforming] [--json]
                                       [--progress]
-    python -m meshcore mesh IN.stl|.obj|.off|.ply -o OUT.msh|.vtu|.inp|.mesh --dim 3 [--method octree]
-                                      [--size H] [--json] [--progress]
+    python -m meshcore mesh IN.stl|.obj|.off|.ply -o OUT.msh|.vtu|.inp|.mesh --dim 3 [--method octree|delaunay]
+                                      [--size H] [--radius-edge R] [--keep-boundary] [--json] [--progress]
 
 Meshing shows a progress bar on a terminal; Ctrl-C cancels it (exit 130).
 
@@ -45,7 +45,10 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--min-angle", type=float, default=None, help="smallest angle bound in degrees (default 20)")
     m.add_argument("--max-area", type=float, default=None, help="largest triangle area")
     m.add_argument("--size", type=float, default=None, help="element size (default: from the domain's feature size)")
-    m.add_argument("--keep-boundary", action="store_true", help="keep the input segments as given")
+    m.add_argument("--keep-boundary", action="store_true",
+                   help="keep the input segments as given (--dim 3 --method delaunay: add no point on the surface)")
+    m.add_argument("--radius-edge", type=float, default=None,
+                   help="--dim 3 --method delaunay: largest circumradius / shortest edge of a tetrahedron (default 1.4)")
     m.add_argument("--smooth", action="store_true", help="smooth and swap edges afterwards")
     m.add_argument("--conforming", action="store_true",
                    help="delaunay: split segments until every triangle is Delaunay (Triangle's -D)")
@@ -151,8 +154,14 @@ def cmd_mesh_volume(args) -> int:
         raise MeshError(f"--method {method} is a planar method; for --dim 3 choose {', '.join(api.VOLUME_METHODS)}.")
     if args.size is not None and not args.size > 0:
         raise MeshError("--size must be a positive number.")
+    if method != "delaunay" and (args.radius_edge is not None or args.keep_boundary):
+        raise MeshError("--radius-edge and --keep-boundary apply to --dim 3 --method delaunay only.")
+    for flag in ("min_angle", "max_area", "conforming", "smooth"):
+        if getattr(args, flag):
+            raise MeshError(f"--{flag.replace('_', '-')} applies to planar meshing, not to --dim 3.")
     surface = _load(args.input)
-    mesh, report = run_with_progress(lambda progress: api.volume_mesh(surface, method, args.size, progress),
+    options = {"radius_edge": args.radius_edge, "keep_surface": args.keep_boundary} if method == "delaunay" else {}
+    mesh, report = run_with_progress(lambda progress: api.volume_mesh(surface, method, args.size, progress, **options),
                                      show=(args.progress or sys.stderr.isatty()) and not args.json)
     io.write(mesh, args.output)
     stats = {name: quality.statistics(quality.measure(mesh, name), name) for name in ("min_dihedral", "radius_ratio")}
@@ -172,6 +181,8 @@ def cmd_mesh(args) -> int:
 
     if args.dim == 3:
         return cmd_mesh_volume(args)
+    if args.radius_edge is not None:
+        raise MeshError("--radius-edge bounds tetrahedra: add --dim 3 --method delaunay.")
     if args.method is None:
         args.method = "delaunay"
     if args.method not in api.PLANAR_METHODS:

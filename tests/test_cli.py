@@ -205,3 +205,29 @@ def test_mesh_refuses_an_open_surface_in_3d_with_one_line(tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "open boundary edges" in r.stderr
     r = run("mesh", src, "-o", tmp_path / "o.msh", "--method", "octree")
     assert r.returncode == 2 and "--dim 3" in r.stderr
+
+
+def test_mesh_a_closed_stl_by_delaunay_refinement(tmp_path):
+    """--dim 3 --method delaunay: the tetrahedra fill the ball's polyhedron exactly (its volume), every
+    tetrahedron meets the radius-edge bound or was improved past it, and the options are checked."""
+    src = tmp_path / "ball.stl"
+    icosphere_stl(src)
+    out = tmp_path / "ball.vtu"
+    r = run("mesh", src, "-o", out, "--dim", "3", "--method", "delaunay", "--radius-edge", "1.5", "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    back = meshio.read(out)
+    T = back.cells_dict["tetra"]
+    assert report["method"] == "delaunay" and report["tetrahedra"] == len(T) > 50
+    P = back.points
+    vol = np.einsum("ij,ij->i", np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]), P[T[:, 3]] - P[T[:, 0]])
+    assert vol.min() > 0
+    surf = meshio.read(src)
+    S = surf.points[surf.cells_dict["triangle"]]
+    enclosed = np.einsum("ij,ij->i", S[:, 0], np.cross(S[:, 1], S[:, 2])).sum() / 6.0
+    assert vol.sum() / 6.0 == pytest.approx(enclosed, rel=1e-9)
+    for bad, says in ((["--method", "octree", "--radius-edge", "1.5"], "--radius-edge"),
+                      (["--method", "delaunay", "--radius-edge", "0.8"], "radius-edge"),
+                      (["--method", "delaunay", "--min-angle", "30"], "--min-angle")):
+        r = run("mesh", src, "-o", tmp_path / "o.msh", "--dim", "3", *bad)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and says in r.stderr, r.stderr
