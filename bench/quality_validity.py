@@ -1,10 +1,13 @@
 """Quality and validity speed on large meshes, against VTK's vtkMeshQuality where it has the metric.
 
-    scripts/run_isolated.sh .venv/bin/python bench/quality_validity.py [--side 700]
+    scripts/run_isolated.sh .venv/bin/python bench/quality_validity.py [--side 700] [--tet-side 40]
 
 A perturbed structured triangle mesh of the unit square (2 side^2 triangles,
-about 1M for the default) and the same mesh lifted onto a wavy surface:
-meshcore.quality.measure for two metrics (side by side with VTK's), and
+about 1M for the default) and the same mesh lifted onto a wavy surface; a
+perturbed structured tetrahedral mesh of the unit cube (6 tet_side^3 tets,
+384k for the default); a perturbed quad grid (side^2 quads).
+meshcore.quality.measure for the hot metrics side by side with VTK's (the
+ratio is VTK's time over ours: above 1, we are faster), and
 meshcore.validity.check, best of three after a warm-up (numba compiled).
 Writes bench/out/quality_validity.json.
 """
@@ -22,7 +25,24 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from meshcore import quality, validity  # noqa: E402
-from meshes import tri_grid  # noqa: E402
+from meshes import quad_grid, tet_grid, tri_grid  # noqa: E402
+
+VTK_CELL = {"triangle": (5, "Triangle"), "quad": (9, "Quad"), "tetra": (10, "Tet")}
+
+# (mesh, our metric, VTK's measure or None)
+CASES = [
+    ("triangles", "radius_ratio", "RadiusRatio"),
+    ("triangles", "scaled_jacobian", "ScaledJacobian"),
+    ("triangles", "min_angle", "MinAngle"),
+    ("triangles", "edge_ratio", "EdgeRatio"),
+    ("triangles", "shape_ratio", None),
+    ("quads", "scaled_jacobian", "ScaledJacobian"),
+    ("quads", "min_angle", "MinAngle"),
+    ("tets", "radius_ratio", "RadiusRatio"),
+    ("tets", "scaled_jacobian", "ScaledJacobian"),
+    ("tets", "min_dihedral", "MinAngle"),
+    ("tets", "edge_ratio", "EdgeRatio"),
+]
 
 
 def best(fn, n=3):
@@ -39,18 +59,21 @@ def vtk_quality(mesh, measure):
     import vtk
     from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
 
-    tris = mesh.cells[0].data
+    block = mesh.cells[mesh.element_blocks()[0]]
+    code, prefix = VTK_CELL[block.type]
+    conn = block.data
+    k = conn.shape[1]
     grid = vtk.vtkUnstructuredGrid()
     pts = vtk.vtkPoints()
-    pts.SetData(numpy_to_vtk(mesh.points, deep=True))
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(mesh.points, dtype=np.float64), deep=True))
     grid.SetPoints(pts)
-    conn = np.column_stack([np.full(len(tris), 3), tris]).ravel().astype(np.int64)
     cells = vtk.vtkCellArray()
-    cells.ImportLegacyFormat(numpy_to_vtkIdTypeArray(conn, deep=True))
-    grid.SetCells(vtk.VTK_TRIANGLE, cells)
+    cells.SetData(numpy_to_vtkIdTypeArray(np.arange(0, len(conn) * k + 1, k, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(conn.ravel().astype(np.int64), deep=True))
+    grid.SetCells(code, cells)
     q = vtk.vtkMeshQuality()
     q.SetInputData(grid)
-    getattr(q, f"SetTriangleQualityMeasureTo{measure}")()
+    getattr(q, f"Set{prefix}QualityMeasureTo{measure}")()
 
     def run():
         q.Modified()  # else the pipeline returns its cached output
@@ -59,32 +82,50 @@ def vtk_quality(mesh, measure):
     return run
 
 
+def jittered(mesh, amp, seed=1):
+    """The mesh with every point moved by up to amp in each coordinate (some elements may invert)."""
+    out = mesh.copy()
+    out.points = out.points + np.random.default_rng(seed).uniform(-amp, amp, out.points.shape)
+    return out
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--side", type=int, default=700)
+    p.add_argument("--tet-side", type=int, default=40)
     args = p.parse_args()
     planar = tri_grid(args.side, args.side, jitter=0.3)
     surface = planar.copy()
     x, y = surface.points[:, 0], surface.points[:, 1]
     surface.points[:, 2] = 0.1 * np.sin(6 * x) * np.cos(5 * y)
-    n = planar.n_elements
+    meshes = {
+        "triangles": planar,
+        "quads": quad_grid(args.side, args.side, jitter=0.3),
+        "tets": jittered(tet_grid(args.tet_side), 0.2 / args.tet_side),
+    }
     rows = {}
-    for name, vtk_name in (("radius_ratio", "RadiusRatio"), ("scaled_jacobian", "ScaledJacobian")):
-        ours = best(lambda: quality.measure(planar, name))
-        try:
-            theirs = best(vtk_quality(planar, vtk_name))
-        except ImportError:
-            theirs = float("nan")
-        rows[name] = {"meshcore_s": ours, "vtk_s": theirs, "vtk_over_meshcore": theirs / ours}
-    rows["check_planar"] = {"meshcore_s": best(lambda: validity.check(planar), 2)}
-    rows["check_surface"] = {"meshcore_s": best(lambda: validity.check(surface), 2)}
-    print(f"{n:,} triangles (best of runs after warm-up, seconds)")
+    for kind, name, vtk_name in CASES:
+        mesh = meshes[kind]
+        ours = best(lambda: quality.measure(mesh, name))
+        theirs = float("nan")
+        if vtk_name is not None:
+            try:
+                theirs = best(vtk_quality(mesh, vtk_name))
+            except ImportError:
+                pass
+        rows[f"{kind}.{name}"] = {"elements": mesh.n_elements, "meshcore_s": ours, "vtk_s": theirs,
+                                  "vtk_over_meshcore": theirs / ours}
+    rows["check_planar"] = {"elements": planar.n_elements, "meshcore_s": best(lambda: validity.check(planar), 2)}
+    rows["check_surface"] = {"elements": surface.n_elements, "meshcore_s": best(lambda: validity.check(surface), 2)}
+    print(", ".join(f"{m.n_elements:,} {k}" for k, m in meshes.items()) + " (best of runs after warm-up, seconds)")
     for k, r in rows.items():
-        extra = f"   VTK {r['vtk_s']:.3f} s ({r['vtk_over_meshcore']:.2f}x meshcore's time)" if "vtk_s" in r else ""
-        print(f"  {k:<16} {r['meshcore_s']:.3f}{extra}")
+        extra = ""
+        if "vtk_s" in r and np.isfinite(r["vtk_s"]):
+            extra = f"   VTK {r['vtk_s']:.4f} s   VTK/meshcore {r['vtk_over_meshcore']:.2f}"
+        print(f"  {k:<28} {r['meshcore_s']:.4f}{extra}")
     out = ROOT / "bench" / "out"
     out.mkdir(exist_ok=True)
-    (out / "quality_validity.json").write_text(json.dumps({"triangles": n, **rows}, indent=2))
+    (out / "quality_validity.json").write_text(json.dumps(rows, indent=2))
 
 
 if __name__ == "__main__":
