@@ -42,8 +42,12 @@ name)`` -> ``Stats`` (means, worst, histogram, ``to_dict``); ``goodness``
 ``size_deviation``: a number, a function of (m, 3) points, or None for the
 mesh's mean element size.
 
-Everything is vectorised numpy over (m, k, 3) coordinate blocks; the only
+Everything here is vectorised numpy over (m, k, 3) coordinate blocks; the only
 Python loops run over element types and the fixed corners or edges of a type.
+These numpy functions are the definitions.  ``measure`` computes the hot metrics
+of triangles, quads and tets (``_FAST``) with the numba kernels of
+``meshcore.quality_kernels`` instead, one pass over the elements with the same
+operations, imported on first use (importing this module imports no numba).
 See docs/quality.md for the definitions in one place.
 """
 
@@ -827,6 +831,36 @@ def _desired_sizes(mesh, size):
     return h
 
 
+# Metrics with a numba kernel in meshcore.quality_kernels, per type: measure() calls the kernel,
+# which reads points and connectivity directly; the numpy functions above stay the definitions
+# (tests/test_quality_kernels.py holds the kernels to them).
+_FAST = {
+    "triangle": ("radius_ratio", "edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
+    "quad": ("edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
+    "tetra": ("radius_ratio", "edge_ratio", "shape_ratio", "scaled_jacobian", "min_dihedral", "max_dihedral",
+              "dihedral_ratio"),
+}
+
+
+def _fast(name, t, points, cells, normal=None):
+    """(m,) one metric of a block through its numba kernel (imported here, on first use, so that
+    importing meshcore.quality does not import numba).  ``normal``: None, or (m, 3) rows."""
+    from . import quality_kernels as qk
+
+    code = getattr(qk, name.upper())
+    C = np.ascontiguousarray(cells, dtype=np.int64)
+    out = np.empty(len(C))
+    if t == "tetra":
+        qk.tetra(points, C, code, IDEAL_DIHEDRAL["tetra"], out)
+        return out
+    if normal is None:
+        N = np.zeros((0, 3))
+    else:
+        N = np.ascontiguousarray(normal[:1] if normal.strides[0] == 0 else normal, dtype=np.float64)
+    (qk.triangle if t == "triangle" else qk.quad)(points, C, code, N, out)
+    return out
+
+
 def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
     """One metric over the mesh: (n_elements,) float64 in global element order
     (``mesh.element_blocks()`` order), NaN where the metric is undefined for a type;
@@ -851,9 +885,12 @@ def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
         b = mesh.cells[bi]
         if b.type not in m.types:
             continue
-        X = mesh.points[b.data]
         s = slice(off[k], off[k + 1])
         nb = None if normals is None or b.type not in TYPES_2D else normals[s]
+        if name in _FAST.get(b.type, ()):
+            out[s] = _fast(name, b.type, mesh.points, b.data, nb)
+            continue
+        X = mesh.points[b.data]
         if desired is not None:
             with np.errstate(invalid="ignore"):  # NaN desired size: a mesh of degenerate elements only
                 out[s] = m.kernel(b.type, X, nb, desired[s])
