@@ -95,11 +95,14 @@ def _normal(N, i):
 
 
 @njit(**_JIT)
-def _corner_angle(p, prev, nxt):
-    """acos(a.b / (|a||b|)) at corner p, degrees; NaN at a zero edge (quality._corner_angles)."""
+def _corner_cos(p, prev, nxt):
+    """a.b / (|a||b|) at corner p, the cosine quality._corner_angles takes acos of; NaN at a zero edge.
+
+    acos and the clip to [-1, 1] are monotone, so the smallest angle is the acos of the
+    largest cosine, to the bit: one acos per element instead of one per corner."""
     a = _sub(nxt, p)
     b = _sub(prev, p)
-    return _acos_deg(_dot(a, b) / (_norm(a) * _norm(b)))
+    return _dot(a, b) / (_norm(a) * _norm(b))
 
 
 # -- triangles -----------------------------------------------------------------------------
@@ -128,12 +131,12 @@ def _triangle(x0, x1, x2, code, has_n, n):
         P = l0 + l1 + l2
         return _finite_or_zero(_TRI_SHAPE_C * a / (P * P))
     if code == MIN_ANGLE or code == MAX_ANGLE:
-        a0 = _corner_angle(x0, x2, x1)
-        a1 = _corner_angle(x1, x0, x2)
-        a2 = _corner_angle(x2, x1, x0)
-        if a0 != a0 or a1 != a1 or a2 != a2:
+        c0 = _corner_cos(x0, x2, x1)
+        c1 = _corner_cos(x1, x0, x2)
+        c2 = _corner_cos(x2, x1, x0)
+        if c0 != c0 or c1 != c1 or c2 != c2:
             return 0.0 if code == MIN_ANGLE else 180.0
-        return min(a0, a1, a2) if code == MIN_ANGLE else max(a0, a1, a2)
+        return _acos_deg(max(c0, c1, c2) if code == MIN_ANGLE else min(c0, c1, c2))
     if code == SCALED_JACOBIAN:
         u = _sub(x1, x0)
         v = _sub(x2, x0)
@@ -221,20 +224,20 @@ def _quad(x, code, has_n, n):
             sj = -sj
         return sj
     if code == MIN_ANGLE or code == MAX_ANGLE:
-        lo = np.inf
+        lo = np.inf  # cosines
         hi = -np.inf
         for i in range(4):
-            a = _corner_angle(x[i], x[(i + 3) % 4], x[(i + 1) % 4])
-            if a != a:
+            ci = _corner_cos(x[i], x[(i + 3) % 4], x[(i + 1) % 4])
+            if ci != ci:
                 return 0.0 if code == MIN_ANGLE else 180.0
-            lo = min(lo, a)
-            hi = max(hi, a)
+            lo = min(lo, ci)
+            hi = max(hi, ci)
         if code == MIN_ANGLE:
-            return lo
+            return _acos_deg(hi)
         for i in range(4):
             if _dot(c, _cross(e[(i + 3) % 4], e[i])) < 0:  # a reflex corner: Verdict's 360 - max
-                return 360.0 - hi
-        return hi
+                return 360.0 - _acos_deg(lo)
+        return _acos_deg(lo)
     return np.nan
 
 
@@ -275,17 +278,17 @@ def _tet_dihedral(x0, x1, x2, x3, code, ideal):
     f = ((0, 3), (1, 3), (2, 3), (0, 2), (0, 1), (1, 2))
     lo = np.inf
     hi = -np.inf
-    for k in range(6):
-        th = _acos_deg(-_dot(U[f[k][0]], U[f[k][1]]))
-        if code == DIHEDRAL_RATIO:
-            th = th / ideal[k]
-        lo = min(lo, th)
-        hi = max(hi, th)
-    if code == MIN_DIHEDRAL:
-        return lo
-    if code == MAX_DIHEDRAL:
-        return hi
-    return _finite_or_zero(lo / hi)
+    if code == DIHEDRAL_RATIO:  # each angle against its own ideal
+        for k in range(6):
+            th = _acos_deg(-_dot(U[f[k][0]], U[f[k][1]])) / ideal[k]
+            lo = min(lo, th)
+            hi = max(hi, th)
+        return _finite_or_zero(lo / hi)
+    for k in range(6):  # cosines: one acos, as for the corner angles
+        ck = -_dot(U[f[k][0]], U[f[k][1]])
+        lo = min(lo, ck)
+        hi = max(hi, ck)
+    return _acos_deg(hi if code == MIN_DIHEDRAL else lo)
 
 
 @njit(**_JIT)
