@@ -808,7 +808,7 @@ def element_sizes(mesh: Mesh) -> np.ndarray:
     for k, bi in enumerate(mesh.element_blocks()):
         b = mesh.cells[bi]
         if b.type in TYPES:
-            out[off[k]:off[k + 1]] = _element_size(b.type, mesh.points[b.data])
+            out[off[k]:off[k + 1]] = _block_sizes(b.type, mesh.points, b.data)
     return out
 
 
@@ -836,7 +836,7 @@ def _desired_sizes(mesh, size):
 # (tests/test_quality_kernels.py holds the kernels to them).
 _FAST = {
     "triangle": ("radius_ratio", "edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
-    "quad": ("edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
+    "quad": ("radius_ratio", "edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
     "tetra": ("radius_ratio", "edge_ratio", "shape_ratio", "scaled_jacobian", "min_dihedral", "max_dihedral",
               "dihedral_ratio"),
 }
@@ -859,6 +859,14 @@ def _fast(name, t, points, cells, normal=None):
         N = np.ascontiguousarray(normal[:1] if normal.strides[0] == 0 else normal, dtype=np.float64)
     (qk.triangle if t == "triangle" else qk.quad)(points, C, code, N, out)
     return out
+
+
+def _block_sizes(t, points, cells):
+    """_element_size of a block, through the kernels' |area| or |volume| where there is one."""
+    if t not in _FAST:
+        return _element_size(t, points[cells])
+    a = _fast("size_measure", t, points, cells)
+    return np.sqrt(a / _UNIT_MEASURE[t]) if t in TYPES_2D else np.cbrt(a / _UNIT_MEASURE[t])
 
 
 def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
@@ -889,6 +897,10 @@ def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
         nb = None if normals is None or b.type not in TYPES_2D else normals[s]
         if name in _FAST.get(b.type, ()):
             out[s] = _fast(name, b.type, mesh.points, b.data, nb)
+            continue
+        if desired is not None and b.type in _FAST:  # _size_deviation with the kernels' sizes
+            with np.errstate(invalid="ignore"):
+                out[s] = (_block_sizes(b.type, mesh.points, b.data) - desired[s]) / desired[s]
             continue
         X = mesh.points[b.data]
         if desired is not None:

@@ -28,6 +28,7 @@ _DEG = 180.0 / math.pi
 # metric codes (quality._FAST maps names to them)
 RADIUS_RATIO, EDGE_RATIO, SHAPE_RATIO, MIN_ANGLE, MAX_ANGLE, SCALED_JACOBIAN = 0, 1, 2, 3, 4, 5
 MIN_DIHEDRAL, MAX_DIHEDRAL, DIHEDRAL_RATIO = 6, 7, 8
+SIZE_MEASURE = 9  # |vector area| (triangle, quad) or |volume| (tet), of which element sizes are a root
 
 _TRI_SHAPE_C = 12.0 * SQRT3
 _QUAD_SHAPE_C = 16.0
@@ -137,6 +138,8 @@ def _triangle(x0, x1, x2, code, has_n, n):
         if c0 != c0 or c1 != c1 or c2 != c2:
             return 0.0 if code == MIN_ANGLE else 180.0
         return _acos_deg(max(c0, c1, c2) if code == MIN_ANGLE else min(c0, c1, c2))
+    if code == SIZE_MEASURE:
+        return _norm(_scale(0.5, _cross(_sub(x1, x0), _sub(x2, x0))))
     if code == SCALED_JACOBIAN:
         u = _sub(x1, x0)
         v = _sub(x2, x0)
@@ -169,7 +172,7 @@ def triangle(P, C, code, N, out):
 
 @njit(**_JIT)
 def _quad(x, code, has_n, n):
-    """x: the four corners.  scaled_jacobian, min_angle, max_angle, edge_ratio, shape_ratio."""
+    """x: the four corners.  Every code but the dihedral ones."""
     e0 = _sub(x[1], x[0])
     e1 = _sub(x[2], x[1])
     e2 = _sub(x[3], x[2])
@@ -184,7 +187,7 @@ def _quad(x, code, has_n, n):
             if zeros == 0:
                 drop = j
             zeros += 1
-    if zeros == 1 and code != EDGE_RATIO and code != SHAPE_RATIO:
+    if zeros == 1 and (code == SCALED_JACOBIAN or code == MIN_ANGLE or code == MAX_ANGLE):
         if drop == 0:
             return _triangle(x[1], x[2], x[3], code, has_n, n)
         if drop == 1:
@@ -192,6 +195,18 @@ def _quad(x, code, has_n, n):
         if drop == 2:
             return _triangle(x[0], x[1], x[3], code, has_n, n)
         return _triangle(x[0], x[1], x[2], code, has_n, n)
+    if code == SIZE_MEASURE:
+        return _norm(_scale(0.5, _cross(_sub(x[2], x[0]), _sub(x[3], x[1]))))
+    if code == RADIUS_RATIO:  # Verdict's quad extension (quality._radius_ratio)
+        q0 = _dot(e0, e0)
+        q1 = _dot(e1, e1)
+        q2 = _dot(e2, e2)
+        q3 = _dot(e3, e3)
+        d02 = _sub(x[2], x[0])
+        d13 = _sub(x[3], x[1])
+        h2 = max(max(q0, q1, q2, q3), max(_dot(d02, d02), _dot(d13, d13)))
+        t0 = min(_norm(_cross(e3, e0)), _norm(_cross(e0, e1)), _norm(_cross(e1, e2)), _norm(_cross(e2, e3)))
+        return _finite_or_zero(2.0 * SQRT2 * t0 / math.sqrt((((q0 + q1) + q2) + q3) * h2))
     if code == EDGE_RATIO or code == SHAPE_RATIO:
         l0 = _norm(e0)
         l1 = _norm(e1)
@@ -336,6 +351,8 @@ def _tet(x0, x1, x2, x3, code, ideal):
         node = max(q01 * q20 * q03, q01 * q12 * q13, q12 * q20 * q23, q03 * q13 * q23)
         lp = max(math.sqrt(node), abs(J))
         return _finite_or_zero(SQRT2 * J / lp)
+    if code == SIZE_MEASURE:
+        return abs(_dot(_cross(_sub(x1, x0), _sub(x2, x0)), _sub(x3, x0)) / 6.0)
     if code == SHAPE_RATIO:
         v = _dot(_cross(_sub(x1, x0), _sub(x2, x0)), _sub(x3, x0)) / 6.0
         a0 = _norm(_scale(0.5, _cross(_sub(x1, x0), _sub(x3, x0))))

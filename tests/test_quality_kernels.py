@@ -88,6 +88,17 @@ def test_kernel_is_the_numpy_definition(t, name, data):
     assert_same(fast, ref, name)
 
 
+@pytest.mark.parametrize("t", list(q._FAST))
+@SETTINGS
+@given(data=st.data())
+def test_sizes_are_the_numpy_definition(t, data):
+    X = data.draw(elements(t))
+    m = block_mesh(t, X)
+    assert_same(q.element_sizes(m), q._element_size(t, X), "element_sizes")
+    desired = np.full(N, 0.3)
+    assert_same(q.measure(m, "size_deviation", size=0.3), q._size_deviation(t, X, None, desired), "size_deviation")
+
+
 @pytest.mark.parametrize("mesh", [tri_grid(30, 20, jitter=0.45), quad_grid(25, 20, jitter=0.45), tet_grid(6)],
                          ids=["triangles", "quads", "tets"])
 def test_kernels_read_shared_nodes_through_the_connectivity(mesh):
