@@ -7,8 +7,10 @@ about 1M for the default) and the same mesh lifted onto a wavy surface; a
 perturbed structured tetrahedral mesh of the unit cube (6 tet_side^3 tets,
 384k for the default); a perturbed quad grid (side^2 quads).
 meshcore.quality.measure for the hot metrics side by side with VTK's (the
-ratio is VTK's time over ours: above 1, we are faster), and
-meshcore.validity.check, best of three after a warm-up (numba compiled).
+ratio is VTK's time over ours: above 1, we are faster) and with the numpy
+definition measure used before the numba kernels (gather the (m, k, 3) block,
+then the vectorised function), best of five after a warm-up (numba compiled);
+meshcore.validity.check, best of two.
 Writes bench/out/quality_validity.json.
 """
 
@@ -45,7 +47,7 @@ CASES = [
 ]
 
 
-def best(fn, n=3):
+def best(fn, n=5):
     fn()
     times = []
     for _ in range(n):
@@ -107,22 +109,26 @@ def main():
     for kind, name, vtk_name in CASES:
         mesh = meshes[kind]
         ours = best(lambda: quality.measure(mesh, name))
+        block = mesh.cells[mesh.element_blocks()[0]]
+        numpy_s = best(lambda: quality.METRICS[name].kernel(block.type, mesh.points[block.data], None))
         theirs = float("nan")
         if vtk_name is not None:
             try:
                 theirs = best(vtk_quality(mesh, vtk_name))
             except ImportError:
                 pass
-        rows[f"{kind}.{name}"] = {"elements": mesh.n_elements, "meshcore_s": ours, "vtk_s": theirs,
-                                  "vtk_over_meshcore": theirs / ours}
+        rows[f"{kind}.{name}"] = {"elements": mesh.n_elements, "meshcore_s": ours, "numpy_s": numpy_s,
+                                  "vtk_s": theirs, "vtk_over_meshcore": theirs / ours}
     rows["check_planar"] = {"elements": planar.n_elements, "meshcore_s": best(lambda: validity.check(planar), 2)}
     rows["check_surface"] = {"elements": surface.n_elements, "meshcore_s": best(lambda: validity.check(surface), 2)}
     print(", ".join(f"{m.n_elements:,} {k}" for k, m in meshes.items()) + " (best of runs after warm-up, seconds)")
+    print(f"  {'':<28} {'measure':>8} {'numpy':>8} {'VTK':>8} {'VTK/measure':>12} {'numpy/measure':>14}")
     for k, r in rows.items():
-        extra = ""
-        if "vtk_s" in r and np.isfinite(r["vtk_s"]):
-            extra = f"   VTK {r['vtk_s']:.4f} s   VTK/meshcore {r['vtk_over_meshcore']:.2f}"
-        print(f"  {k:<28} {r['meshcore_s']:.4f}{extra}")
+        if "numpy_s" not in r:
+            print(f"  {k:<28} {r['meshcore_s']:8.4f}")
+            continue
+        vtk = f"{r['vtk_s']:8.4f} {r['vtk_over_meshcore']:12.2f}" if np.isfinite(r["vtk_s"]) else f"{'-':>8} {'-':>12}"
+        print(f"  {k:<28} {r['meshcore_s']:8.4f} {r['numpy_s']:8.4f} {vtk} {r['numpy_s'] / r['meshcore_s']:14.1f}")
     out = ROOT / "bench" / "out"
     out.mkdir(exist_ok=True)
     (out / "quality_validity.json").write_text(json.dumps(rows, indent=2))
