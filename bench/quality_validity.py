@@ -1,11 +1,12 @@
 """Quality and validity speed on large meshes, against VTK's vtkMeshQuality where it has the metric.
 
-    scripts/run_isolated.sh .venv/bin/python bench/quality_validity.py [--side 700] [--tet-side 40]
+    scripts/run_isolated.sh .venv/bin/python bench/quality_validity.py [--side 700] [--tet-side 40] [--hex-side 60]
 
 A perturbed structured triangle mesh of the unit square (2 side^2 triangles,
 about 1M for the default) and the same mesh lifted onto a wavy surface; a
 perturbed structured tetrahedral mesh of the unit cube (6 tet_side^3 tets,
-384k for the default); a perturbed quad grid (side^2 quads).
+384k for the default) and hexahedral one (hex_side^3 hexes, 216k); a perturbed
+quad grid (side^2 quads).
 meshcore.quality.measure for the hot metrics side by side with VTK's (the
 ratio is VTK's time over ours: above 1, we are faster) and with the numpy
 definition measure used before the numba kernels (gather the (m, k, 3) block,
@@ -27,9 +28,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from meshcore import quality, validity  # noqa: E402
-from meshes import quad_grid, tet_grid, tri_grid  # noqa: E402
+from meshes import hex_grid, quad_grid, tet_grid, tri_grid  # noqa: E402
 
-VTK_CELL = {"triangle": (5, "Triangle"), "quad": (9, "Quad"), "tetra": (10, "Tet")}
+VTK_CELL = {"triangle": (5, "Triangle"), "quad": (9, "Quad"), "tetra": (10, "Tet"), "hexahedron": (12, "Hex")}
 
 # (mesh, our metric, VTK's measure or None)
 CASES = [
@@ -44,6 +45,8 @@ CASES = [
     ("tets", "scaled_jacobian", "ScaledJacobian"),
     ("tets", "min_dihedral", "MinAngle"),
     ("tets", "edge_ratio", "EdgeRatio"),
+    ("hexes", "scaled_jacobian", "ScaledJacobian"),
+    ("hexes", "edge_ratio", "EdgeRatio"),  # Verdict's takes the longest of edges 0-5 only: the same work, nearly
 ]
 
 
@@ -95,6 +98,7 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--side", type=int, default=700)
     p.add_argument("--tet-side", type=int, default=40)
+    p.add_argument("--hex-side", type=int, default=60)
     args = p.parse_args()
     planar = tri_grid(args.side, args.side, jitter=0.3)
     surface = planar.copy()
@@ -104,6 +108,7 @@ def main():
         "triangles": planar,
         "quads": quad_grid(args.side, args.side, jitter=0.3),
         "tets": jittered(tet_grid(args.tet_side), 0.2 / args.tet_side),
+        "hexes": jittered(hex_grid(args.hex_side), 0.2 / args.hex_side),
     }
     rows = {}
     for kind, name, vtk_name in CASES:

@@ -45,7 +45,7 @@ mesh's mean element size.
 Everything here is vectorised numpy over (m, k, 3) coordinate blocks; the only
 Python loops run over element types and the fixed corners or edges of a type.
 These numpy functions are the definitions.  ``measure`` computes the hot metrics
-of triangles, quads and tets (``_FAST``) with the numba kernels of
+of triangles, quads, tets and hexes (``_FAST``) with the numba kernels of
 ``meshcore.quality_kernels`` instead, one pass over the elements with the same
 operations, imported on first use (importing this module imports no numba).
 See docs/quality.md for the definitions in one place.
@@ -839,7 +839,9 @@ _FAST = {
     "quad": ("radius_ratio", "edge_ratio", "shape_ratio", "min_angle", "max_angle", "scaled_jacobian"),
     "tetra": ("radius_ratio", "edge_ratio", "shape_ratio", "scaled_jacobian", "min_dihedral", "max_dihedral",
               "dihedral_ratio"),
+    "hexahedron": ("edge_ratio", "scaled_jacobian"),
 }
+_FAST_SIZE = ("triangle", "quad", "tetra")  # the kernels' |area| or |volume|
 
 
 def _fast(name, t, points, cells, normal=None):
@@ -853,6 +855,9 @@ def _fast(name, t, points, cells, normal=None):
     if t == "tetra":
         qk.tetra(points, C, code, IDEAL_DIHEDRAL["tetra"], out)
         return out
+    if t == "hexahedron":
+        qk.hexahedron(points, C, code, out)
+        return out
     if normal is None:
         N = np.zeros((0, 3))
     else:
@@ -863,7 +868,7 @@ def _fast(name, t, points, cells, normal=None):
 
 def _block_sizes(t, points, cells):
     """_element_size of a block, through the kernels' |area| or |volume| where there is one."""
-    if t not in _FAST:
+    if t not in _FAST_SIZE:
         return _element_size(t, points[cells])
     a = _fast("size_measure", t, points, cells)
     return np.sqrt(a / _UNIT_MEASURE[t]) if t in TYPES_2D else np.cbrt(a / _UNIT_MEASURE[t])
@@ -898,7 +903,7 @@ def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
         if name in _FAST.get(b.type, ()):
             out[s] = _fast(name, b.type, mesh.points, b.data, nb)
             continue
-        if desired is not None and b.type in _FAST:  # _size_deviation with the kernels' sizes
+        if desired is not None and b.type in _FAST_SIZE:  # _size_deviation with the kernels' sizes
             with np.errstate(invalid="ignore"):
                 out[s] = (_block_sizes(b.type, mesh.points, b.data) - desired[s]) / desired[s]
             continue

@@ -370,3 +370,66 @@ def tetra(P, C, code, ideal, out):
     """One metric of every tetrahedron C[e] of points P into out[e]; ``ideal``: the six ideal dihedral angles."""
     for e in range(C.shape[0]):
         out[e] = _tet(_pt(P, C[e, 0]), _pt(P, C[e, 1]), _pt(P, C[e, 2]), _pt(P, C[e, 3]), code, ideal)
+
+
+# -- hexahedra -----------------------------------------------------------------------------------
+
+# quality._HEX_CORNERS: (node, a, b, c), the corner Jacobian (a - node) . ((b - node) x (c - node))
+_HEX_CORNERS = ((0, 1, 3, 4), (1, 2, 0, 5), (2, 3, 1, 6), (3, 0, 2, 7),
+                (4, 7, 5, 0), (5, 4, 6, 1), (6, 5, 7, 2), (7, 6, 4, 3))
+_HEX_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7))
+
+
+@njit(**_JIT)
+def _normalised_jacobian(a, b, c):
+    return _dot(a, _cross(b, c)) / math.sqrt(_dot(a, a) * _dot(b, b) * _dot(c, c))
+
+
+@njit(**_JIT)
+def _axis(x, p, q, r, s, t, u, v, w):
+    """x_q - x_p + x_r - x_s + x_t - x_u + x_v - x_w, summed left to right as numpy does."""
+    out = _sub(x[q], x[p])
+    out = (out[0] + x[r][0], out[1] + x[r][1], out[2] + x[r][2])
+    out = _sub(out, x[s])
+    out = (out[0] + x[t][0], out[1] + x[t][1], out[2] + x[t][2])
+    out = _sub(out, x[u])
+    out = (out[0] + x[v][0], out[1] + x[v][1], out[2] + x[v][2])
+    return _sub(out, x[w])
+
+
+@njit(**_JIT)
+def _hex(x, code):
+    if code == EDGE_RATIO:
+        lo = np.inf
+        hi = -np.inf
+        for k in range(12):
+            length = _norm(_sub(x[_HEX_EDGES[k][1]], x[_HEX_EDGES[k][0]]))
+            lo = min(lo, length)
+            hi = max(hi, length)
+        return _finite_or_zero(lo / hi)
+    if code == SCALED_JACOBIAN:
+        sj = np.inf
+        for k in range(8):
+            n, a, b, c = _HEX_CORNERS[k]
+            j = _normalised_jacobian(_sub(x[a], x[n]), _sub(x[b], x[n]), _sub(x[c], x[n]))
+            if j != j:
+                return 0.0
+            sj = min(sj, j)
+        # the centre: the three principal axes
+        x1 = _axis(x, 0, 1, 2, 3, 5, 4, 6, 7)
+        x2 = _axis(x, 0, 2, 3, 1, 6, 4, 7, 5)
+        x3 = _axis(x, 0, 4, 5, 1, 6, 2, 7, 3)
+        j = _normalised_jacobian(x1, x2, x3)
+        if j != j:
+            return 0.0
+        return min(sj, j)
+    return np.nan
+
+
+@njit(**_JIT)
+def hexahedron(P, C, code, out):
+    """One metric (edge_ratio, scaled_jacobian) of every hexahedron C[e] of points P into out[e]."""
+    for e in range(C.shape[0]):
+        x = (_pt(P, C[e, 0]), _pt(P, C[e, 1]), _pt(P, C[e, 2]), _pt(P, C[e, 3]),
+             _pt(P, C[e, 4]), _pt(P, C[e, 5]), _pt(P, C[e, 6]), _pt(P, C[e, 7]))
+        out[e] = _hex(x, code)

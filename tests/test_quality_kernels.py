@@ -20,7 +20,7 @@ from hypothesis.extra import numpy as hnp
 
 from meshcore import Mesh
 from meshcore import quality as q
-from meshes import quad_grid, tet_grid, tri_grid
+from meshes import hex_grid, quad_grid, tet_grid, tri_grid
 
 SETTINGS = settings(max_examples=60, deadline=None)
 N = 8  # elements per example
@@ -88,7 +88,7 @@ def test_kernel_is_the_numpy_definition(t, name, data):
     assert_same(fast, ref, name)
 
 
-@pytest.mark.parametrize("t", list(q._FAST))
+@pytest.mark.parametrize("t", q._FAST_SIZE)
 @SETTINGS
 @given(data=st.data())
 def test_sizes_are_the_numpy_definition(t, data):
@@ -99,8 +99,8 @@ def test_sizes_are_the_numpy_definition(t, data):
     assert_same(q.measure(m, "size_deviation", size=0.3), q._size_deviation(t, X, None, desired), "size_deviation")
 
 
-@pytest.mark.parametrize("mesh", [tri_grid(30, 20, jitter=0.45), quad_grid(25, 20, jitter=0.45), tet_grid(6)],
-                         ids=["triangles", "quads", "tets"])
+@pytest.mark.parametrize("mesh", [tri_grid(30, 20, jitter=0.45), quad_grid(25, 20, jitter=0.45), tet_grid(6),
+                                  hex_grid(6)], ids=["triangles", "quads", "tets", "hexes"])
 def test_kernels_read_shared_nodes_through_the_connectivity(mesh):
     mesh = mesh.copy()
     mesh.points = mesh.points + np.random.default_rng(3).uniform(-0.05, 0.05, mesh.points.shape)
