@@ -844,14 +844,16 @@ _FAST = {
 _FAST_SIZE = ("triangle", "quad", "tetra")  # the kernels' |area| or |volume|
 
 
-def _fast(name, t, points, cells, normal=None):
+def _fast(name, t, points, cells, normal=None, out=None):
     """(m,) one metric of a block through its numba kernel (imported here, on first use, so that
-    importing meshcore.quality does not import numba).  ``normal``: None, or (m, 3) rows."""
+    importing meshcore.quality does not import numba).  ``normal``: None, or (m, 3) rows;
+    ``out``: a contiguous (m,) float64 array to fill, or None for a new one."""
     from . import quality_kernels as qk
 
     code = getattr(qk, name.upper())
     C = np.ascontiguousarray(cells, dtype=np.int64)
-    out = np.empty(len(C))
+    if out is None:
+        out = np.empty(len(C))
     if t == "tetra":
         qk.tetra(points, C, code, IDEAL_DIHEDRAL["tetra"], out)
         return out
@@ -901,7 +903,7 @@ def measure(mesh: Mesh, name: str, size=None, normal=None) -> np.ndarray:
         s = slice(off[k], off[k + 1])
         nb = None if normals is None or b.type not in TYPES_2D else normals[s]
         if name in _FAST.get(b.type, ()):
-            out[s] = _fast(name, b.type, mesh.points, b.data, nb)
+            _fast(name, b.type, mesh.points, b.data, nb, out=out[s])
             continue
         if desired is not None and b.type in _FAST_SIZE:  # _size_deviation with the kernels' sizes
             with np.errstate(invalid="ignore"):
