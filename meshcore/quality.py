@@ -45,7 +45,7 @@ mesh's mean element size.
 Everything here is vectorised numpy over (m, k, 3) coordinate blocks; the only
 Python loops run over element types and the fixed corners or edges of a type.
 These numpy functions are the definitions.  ``measure`` computes the hot metrics
-of triangles, quads, tets and hexes (``_FAST``) with the numba kernels of
+of every type (``_FAST``) with the numba kernels of
 ``meshcore.quality_kernels`` instead, one pass over the elements with the same
 operations, imported on first use (importing this module imports no numba).
 See docs/quality.md for the definitions in one place.
@@ -840,6 +840,8 @@ _FAST = {
     "tetra": ("radius_ratio", "edge_ratio", "shape_ratio", "scaled_jacobian", "min_dihedral", "max_dihedral",
               "dihedral_ratio"),
     "hexahedron": ("edge_ratio", "scaled_jacobian"),
+    "wedge": ("edge_ratio", "scaled_jacobian"),
+    "pyramid": ("edge_ratio", "scaled_jacobian"),
 }
 _FAST_SIZE = ("triangle", "quad", "tetra")  # the kernels' |area| or |volume|
 
@@ -857,8 +859,8 @@ def _fast(name, t, points, cells, normal=None, out=None):
     if t == "tetra":
         qk.tetra(points, C, code, IDEAL_DIHEDRAL["tetra"], out)
         return out
-    if t == "hexahedron":
-        qk.hexahedron(points, C, code, out)
+    if t in ("hexahedron", "wedge", "pyramid"):
+        getattr(qk, t)(points, C, code, out)
         return out
     if normal is None:
         N = np.zeros((0, 3))

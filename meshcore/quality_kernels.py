@@ -398,29 +398,41 @@ def _axis(x, p, q, r, s, t, u, v, w):
 
 
 @njit(**_JIT)
+def _edge_ratio(x, edges):
+    lo = np.inf
+    hi = -np.inf
+    for k in range(len(edges)):
+        length = _norm(_sub(x[edges[k][1]], x[edges[k][0]]))
+        lo = min(lo, length)
+        hi = max(hi, length)
+    return _finite_or_zero(lo / hi)
+
+
+@njit(**_JIT)
+def _min_corner_jacobian(x, corners):
+    """Smallest normalised corner Jacobian over (node, a, b, c) corners; NaN if one is NaN."""
+    sj = np.inf
+    for k in range(len(corners)):
+        n, a, b, c = corners[k]
+        j = _normalised_jacobian(_sub(x[a], x[n]), _sub(x[b], x[n]), _sub(x[c], x[n]))
+        if j != j:
+            return j
+        sj = min(sj, j)
+    return sj
+
+
+@njit(**_JIT)
 def _hex(x, code):
     if code == EDGE_RATIO:
-        lo = np.inf
-        hi = -np.inf
-        for k in range(12):
-            length = _norm(_sub(x[_HEX_EDGES[k][1]], x[_HEX_EDGES[k][0]]))
-            lo = min(lo, length)
-            hi = max(hi, length)
-        return _finite_or_zero(lo / hi)
+        return _edge_ratio(x, _HEX_EDGES)
     if code == SCALED_JACOBIAN:
-        sj = np.inf
-        for k in range(8):
-            n, a, b, c = _HEX_CORNERS[k]
-            j = _normalised_jacobian(_sub(x[a], x[n]), _sub(x[b], x[n]), _sub(x[c], x[n]))
-            if j != j:
-                return 0.0
-            sj = min(sj, j)
+        sj = _min_corner_jacobian(x, _HEX_CORNERS)
         # the centre: the three principal axes
         x1 = _axis(x, 0, 1, 2, 3, 5, 4, 6, 7)
         x2 = _axis(x, 0, 2, 3, 1, 6, 4, 7, 5)
         x3 = _axis(x, 0, 4, 5, 1, 6, 2, 7, 3)
         j = _normalised_jacobian(x1, x2, x3)
-        if j != j:
+        if sj != sj or j != j:
             return 0.0
         return min(sj, j)
     return np.nan
@@ -433,3 +445,44 @@ def hexahedron(P, C, code, out):
         x = (_pt(P, C[e, 0]), _pt(P, C[e, 1]), _pt(P, C[e, 2]), _pt(P, C[e, 3]),
              _pt(P, C[e, 4]), _pt(P, C[e, 5]), _pt(P, C[e, 6]), _pt(P, C[e, 7]))
         out[e] = _hex(x, code)
+
+
+# -- wedges and pyramids --------------------------------------------------------------------------
+
+_WEDGE_CORNERS = ((0, 3, 1, 2), (1, 4, 2, 0), (2, 5, 0, 1), (3, 4, 0, 5), (4, 5, 1, 3), (5, 4, 3, 2))
+_WEDGE_EDGES = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 3), (1, 4), (2, 5))
+_PYRAMID_TETS = ((0, 1, 2, 4), (0, 2, 3, 4), (0, 1, 3, 4), (1, 2, 3, 4))
+_PYRAMID_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (0, 4), (1, 4), (2, 4), (3, 4))
+
+
+@njit(**_JIT)
+def wedge(P, C, code, out):
+    """One metric (edge_ratio, scaled_jacobian) of every wedge C[e] of points P into out[e]."""
+    for e in range(C.shape[0]):
+        x = (_pt(P, C[e, 0]), _pt(P, C[e, 1]), _pt(P, C[e, 2]), _pt(P, C[e, 3]), _pt(P, C[e, 4]), _pt(P, C[e, 5]))
+        if code == EDGE_RATIO:
+            out[e] = _edge_ratio(x, _WEDGE_EDGES)
+        elif code == SCALED_JACOBIAN:
+            sj = _min_corner_jacobian(x, _WEDGE_CORNERS)
+            out[e] = (0.0 if sj != sj else sj) * (2.0 / SQRT3)
+        else:
+            out[e] = np.nan
+
+
+@njit(**_JIT)
+def pyramid(P, C, code, out):
+    """One metric (edge_ratio, scaled_jacobian) of every pyramid C[e] of points P into out[e]."""
+    ideal = np.empty(0)
+    for e in range(C.shape[0]):
+        x = (_pt(P, C[e, 0]), _pt(P, C[e, 1]), _pt(P, C[e, 2]), _pt(P, C[e, 3]), _pt(P, C[e, 4]))
+        if code == EDGE_RATIO:
+            out[e] = _edge_ratio(x, _PYRAMID_EDGES)
+        elif code == SCALED_JACOBIAN:  # Verdict: sqrt2 min SJ of four tets, 0 if <= 0, folded to 2 - x above 1
+            m = np.inf
+            for k in range(4):
+                a, b, c, d = _PYRAMID_TETS[k]
+                m = min(m, _tet(x[a], x[b], x[c], x[d], SCALED_JACOBIAN, ideal))
+            v = SQRT2 * m
+            out[e] = 0.0 if m <= 0 else (v if v < 1.0 else 2.0 - v)
+        else:
+            out[e] = np.nan
