@@ -291,13 +291,15 @@ def near_degenerate_3d(draw):
     base = draw(st.sampled_from([0.0, 1.0, 1e5]))
     pts = [tuple(base + draw(unit) for _ in range(3)) for _ in range(4)]
     a, b, c, d = (np.array(p) for p in pts)
-    s, t = draw(st.floats(-1, 2)), draw(st.floats(-1, 2))
+    s, t = _no_tiny(draw(st.floats(-1, 2))), _no_tiny(draw(st.floats(-1, 2)))
     kind = draw(st.sampled_from(["plane", "free", "copy"]))
     if kind == "plane":
         d = a + s * (b - a) + t * (c - a)
     elif kind == "copy":
         d = b.copy()
-    d = np.array([_nudge(v, draw(small_int)) for v in d])
+    # a tiny s or t on tiny points can make d's coordinates underflow insphere's degree-5 terms, which the
+    # guarantee excludes: snap them as the strategies do
+    d = np.array([_no_tiny(_nudge(v, draw(small_int))) for v in d])
     e = np.array([base + draw(unit) for _ in range(3)])
     return a, b, c, d, e
 
