@@ -417,14 +417,16 @@ def drawn(automesh):
 
 def test_the_panel_shows_tet_settings_view_controls_and_export(volume_cube, automesh):
     settings = bpy.context.scene.automesh
+    settings.method = "FRONTAL"
     settings.element_type = "TET"
-    assert settings.method == "OCTREE"  # picking tetrahedra picks a method that makes them
+    assert settings.method == "DELAUNAY"  # picking tetrahedra picks a method that makes them
+    settings.method = "OCTREE"
     props, ops = drawn(automesh)
     assert {"element_type", "method", "size"} <= set(props) and not {"min_angle", "radius_edge"} & set(props)
     assert {"automesh.generate", "automesh.export"} <= set(ops)
     assert "mode" in props and "metric" in props and "offset" not in props
-    settings.method = "DELAUNAY"  # offered once the tetrahedral Delaunay mesher lands
-    assert "radius_edge" in drawn(automesh)[0]
+    settings.method = "DELAUNAY"  # makes tetrahedra too, bounded by the radius-edge ratio
+    assert "radius_edge" in drawn(automesh)[0] and "min_angle" not in drawn(automesh)[0]
     _, new = volume_cube
     new.automesh_volume.mode = "CUT"
     props = drawn(automesh)[0]
@@ -434,3 +436,24 @@ def test_the_panel_shows_tet_settings_view_controls_and_export(volume_cube, auto
     settings.element_type = "TRI"
     props = drawn(automesh)[0]
     assert settings.method == "DELAUNAY" and "min_angle" in props and "radius_edge" not in props
+
+
+
+def test_a_closed_cube_becomes_delaunay_tetrahedra_that_keep_its_surface(scene, automesh):
+    """method DELAUNAY for TET: the tetrahedra fill the cube exactly (volume), every boundary node lies on the
+    cube's faces, the radius-edge setting reaches the mesher, and the materials still group the boundary."""
+    cube = two_material_cube()
+    select_only(cube)
+    assert bpy.ops.automesh.generate(element_type="TET", method="DELAUNAY", size=0, radius_edge=1.6) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert new.name == "Cube delaunay"
+    mesh = tets_of(automesh, new, world=False)
+    P, T = mesh.points, mesh.cells_of("tetra")
+    v = volumes(P, T)
+    assert len(T) >= 6 and (v > 0).all()
+    assert v.sum() == pytest.approx(8.0, rel=1e-9)  # the default cube, in its own frame: 2 x 2 x 2
+    B = mesh.cells_of("triangle")
+    assert np.all(np.isclose(np.abs(P[np.unique(B)]).max(axis=1), 1.0))  # boundary nodes on the faces
+    tag = next(b.entity for b in mesh.cells if b.type == "triangle")
+    lid = np.isclose(P[B].mean(axis=1)[:, 2], 1.0)
+    assert len(np.unique(tag[lid])) == 1 and not set(tag[lid]) & set(tag[~lid])
