@@ -86,3 +86,11 @@ def heap_pop(hk, hi, hs, n, by_id):
         hi[i] = ident
         hs[i] = stamp
     return key0, ident0, stamp0, n
+
+
+@njit(**_JIT)
+def hold(*arrays):
+    """Nothing, compiled away.  A kernel helper ends by passing its arrays here so that all of them stay live
+    to its end; numba then drops their references in one place, its refcount pruning removes the pairs, and
+    the helper costs no atomic increments (a helper with nested branches or several exits otherwise pays two
+    per array per call: docs/refine.md, "What made it slow")."""

@@ -87,7 +87,7 @@ from numba import njit
 
 from ..domain import PlanarDomain
 from ..errors import MeshError
-from ..flat import grow, grow_rows, heap_pop, heap_push
+from ..flat import grow, grow_rows, heap_pop, heap_push, hold as _hold
 from ..predicates import orient2d
 from ..progress import Progress
 from .assemble import assemble
@@ -106,6 +106,7 @@ NEAR_EDGE = 0.3  # ... or within NEAR_EDGE * delta of a front edge
 SHRINK, STRETCH = 0.55, 2.0  # delta is clamped to [SHRINK L, STRETCH L]
 REDUCED = (0.7, 0.45, 0.25)  # heights (of the ideal one) tried when every candidate failed
 BIN = 0.2  # facets are taken shortest first; with BIN > 0 by length bins of that relative width, oldest first
+BUF = 1 << 14  # front edges or vertices a candidate's neighbourhood may hold (more: refused, never seen)
 SWEEPS = 5  # Laplacian sweeps of the final smoothing
 POLISH_BELOW = 46.0  # degrees: the worst triangles under this get their stars polished (optimize.polish)
 OVERSIZED = 1.5  # a segment longer than this times h grades the sizes around it (``_boundary_grading``)
@@ -231,7 +232,8 @@ def _add_edge_to_grid(xy, s, a, b, ehead, eitem, enxt, ne_, ox, oy, cs, nx, ny):
 
 @njit(**_JIT)
 def _vertices_near(xy, x0, y0, x1, y1, vhead, vitem, vnxt, vdeg, vfree, ox, oy, cs, nx, ny, out, k):
-    """Append the live front vertices in cells over the box to ``out`` (unlinking dead ones); returns (out, k)."""
+    """Write the live front vertices in cells over the box to ``out`` from k on (unlinking dead ones); returns
+    their count: more than ``out`` holds means some were not written (the callers then refuse, never accept)."""
     i0, i1, j0, j1 = _cell_range(x0, y0, x1, y1, ox, oy, cs, nx, ny)
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
@@ -247,17 +249,19 @@ def _vertices_near(xy, x0, y0, x1, y1, vhead, vitem, vnxt, vdeg, vfree, ox, oy, 
                     else:
                         vnxt[prev] = ne_
                 else:
-                    out = grow(out, k + 1)
-                    out[k] = w
+                    if k < out.shape[0]:
+                        out[k] = w
                     k += 1
                     prev = e
                 e = ne_
-    return out, k
+    _hold(xy, vhead, vitem, vnxt, vdeg, vfree, out)
+    return k
 
 
 @njit(**_JIT)
 def _edges_near(x0, y0, x1, y1, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, out, k):
-    """Append the live front edges in cells over the box to ``out`` (maybe repeated); returns (out, k)."""
+    """Write the live front edges in cells over the box to ``out`` from k on (maybe repeated); returns their
+    count, which may exceed what ``out`` holds (see ``_vertices_near``)."""
     i0, i1, j0, j1 = _cell_range(x0, y0, x1, y1, ox, oy, cs, nx, ny)
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
@@ -273,12 +277,13 @@ def _edges_near(x0, y0, x1, y1, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, 
                     else:
                         enxt[prev] = ne_
                 else:
-                    out = grow(out, k + 1)
-                    out[k] = s
+                    if k < out.shape[0]:
+                        out[k] = s
                     k += 1
                     prev = e
                 e = ne_
-    return out, k
+    _hold(ehead, eitem, enxt, ealive, out)
+    return k
 
 
 # -- exact tests -------------------------------------------------------------------------------------
@@ -398,7 +403,7 @@ def _advance(xy, npts, ea0, eb0, vfree, g, gx0, gy0, gdx, gdy, ox, oy, cs, nx, n
     stats = np.zeros(5, np.int64)
     cand = np.empty(64, np.int64)
     cdist = np.empty(64, np.float64)
-    buf = np.empty(256, np.int64)
+    buf = np.empty(BUF, np.int64)  # never grown: see _formable
 
     # the initial front
     tab = _rehash(tab, ea, eb, m0)
@@ -451,9 +456,8 @@ def _advance(xy, npts, ea0, eb0, vfree, g, gx0, gy0, gdx, gdy, ox, oy, cs, nx, n
 
         # candidate front vertices left of a -> b, by distance to P
         r = search_f * delta
-        nb_, k = _vertices_near(xy, px - r, py - r, px + r, py + r, vhead, vitem, vnxt, vdeg, vfree, ox, oy, cs, nx,
-                                ny, buf, 0)
-        buf = nb_
+        k = min(_vertices_near(xy, px - r, py - r, px + r, py + r, vhead, vitem, vnxt, vdeg, vfree, ox, oy, cs, nx,
+                               ny, buf, 0), buf.shape[0])  # candidates only: a truncated list is safe
         nc = 0
         near_v = np.inf  # distance from P to the nearest live front vertex other than a, b
         for i in range(k):
@@ -517,10 +521,10 @@ def _advance(xy, npts, ea0, eb0, vfree, g, gx0, gy0, gdx, gdy, ox, oy, cs, nx, n
                 ty = my + nyv * hgt * f
                 rad = ne_f * f * hgt
             if w < 0:
-                ok, buf = _clear(xy, ea, eb, tx, ty, rad, s, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf)
+                ok = _clear(xy, ea, eb, tx, ty, rad, s, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf)
                 if not ok:
                     continue
-            ok, buf = _formable(xy, ea, eb, a, b, w, tx, ty, s, ehead, eitem, enxt, ealive, vhead, vitem, vnxt, vdeg,
+            ok = _formable(xy, ea, eb, a, b, w, tx, ty, s, ehead, eitem, enxt, ealive, vhead, vitem, vnxt, vdeg,
                                 vfree, ox, oy, cs, nx, ny, buf)
             if ok:
                 chosen = w
@@ -604,19 +608,21 @@ def _advance(xy, npts, ea0, eb0, vfree, g, gx0, gy0, gdx, gdy, ox, oy, cs, nx, n
 
 @njit(**_JIT)
 def _clear(xy, ea, eb, px, py, rad, s, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf):
-    """Is (px, py) farther than ``rad`` from every live front edge but the facet s?  Returns (ok, buf)."""
-    buf, k = _edges_near(px - rad, py - rad, px + rad, py + rad, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny,
-                         buf, 0)
+    """Is (px, py) farther than ``rad`` from every live front edge but the facet s?  (No when the edges near
+    it overflow ``buf``: a refusal is always safe.)"""
+    k = _edges_near(px - rad, py - rad, px + rad, py + rad, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf, 0)
+    ok = k <= buf.shape[0]
     r2 = rad * rad
-    for i in range(k):
+    for i in range(min(k, buf.shape[0])):
         t = buf[i]
-        if t == s:
+        if t == s or not ok:
             continue
         p = ea[t]
         q = eb[t]
         if _seg_dist2(px, py, xy[p, 0], xy[p, 1], xy[q, 0], xy[q, 1]) < r2:
-            return False, buf
-    return True, buf
+            ok = False
+    _hold(xy, ea, eb, ehead, eitem, enxt, ealive, buf)
+    return ok
 
 
 @njit(**_JIT)
@@ -626,7 +632,8 @@ def _formable(xy, ea, eb, a, b, c, cx, cy, s, ehead, eitem, enxt, ealive, vhead,
 
     It must be counter-clockwise, its new edges a-c, c-b must meet no front edge other than at shared vertices,
     and no live front vertex other than a, b, c may lie in the closed triangle (exact orient2d throughout).
-    Returns (ok, buf).
+    More front edges or vertices near it than ``buf`` holds: refused (safe, and never seen in practice).
+    One exit, every array held to it (``_hold``): no reference counting per call.
     """
     if c >= 0:
         cx = xy[c, 0]
@@ -635,34 +642,42 @@ def _formable(xy, ea, eb, a, b, c, cx, cy, s, ehead, eitem, enxt, ealive, vhead,
     ay = xy[a, 1]
     bx = xy[b, 0]
     by = xy[b, 1]
-    if orient2d(ax, ay, bx, by, cx, cy) <= 0.0:
-        return False, buf
+    ok = orient2d(ax, ay, bx, by, cx, cy) > 0.0
     x0 = min(ax, bx, cx)
     x1 = max(ax, bx, cx)
     y0 = min(ay, by, cy)
     y1 = max(ay, by, cy)
-    buf, k = _edges_near(x0, y0, x1, y1, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf, 0)
-    for i in range(k):
-        t = buf[i]
-        if t == s:
-            continue
-        p = ea[t]
-        q = eb[t]
-        if _conflict(xy, cx, cy, a, c, p, q) or _conflict(xy, cx, cy, c, b, p, q):
-            return False, buf
-    buf, k = _vertices_near(xy, x0, y0, x1, y1, vhead, vitem, vnxt, vdeg, vfree, ox, oy, cs, nx, ny, buf, 0)
-    for i in range(k):
-        w = buf[i]
-        if w == a or w == b or w == c:
-            continue
-        wx = xy[w, 0]
-        wy = xy[w, 1]
-        if wx < x0 or wx > x1 or wy < y0 or wy > y1:
-            continue
-        if (orient2d(ax, ay, bx, by, wx, wy) >= 0.0 and orient2d(bx, by, cx, cy, wx, wy) >= 0.0
-                and orient2d(cx, cy, ax, ay, wx, wy) >= 0.0):
-            return False, buf
-    return True, buf
+    if ok:
+        k = _edges_near(x0, y0, x1, y1, ehead, eitem, enxt, ealive, ox, oy, cs, nx, ny, buf, 0)
+        ok = k <= buf.shape[0]
+        for i in range(min(k, buf.shape[0])):
+            if not ok:
+                break
+            t = buf[i]
+            if t == s:
+                continue
+            p = ea[t]
+            q = eb[t]
+            if _conflict(xy, cx, cy, a, c, p, q) or _conflict(xy, cx, cy, c, b, p, q):
+                ok = False
+    if ok:
+        k = _vertices_near(xy, x0, y0, x1, y1, vhead, vitem, vnxt, vdeg, vfree, ox, oy, cs, nx, ny, buf, 0)
+        ok = k <= buf.shape[0]
+        for i in range(min(k, buf.shape[0])):
+            if not ok:
+                break
+            w = buf[i]
+            if w == a or w == b or w == c:
+                continue
+            wx = xy[w, 0]
+            wy = xy[w, 1]
+            if wx < x0 or wx > x1 or wy < y0 or wy > y1:
+                continue
+            if (orient2d(ax, ay, bx, by, wx, wy) >= 0.0 and orient2d(bx, by, cx, cy, wx, wy) >= 0.0
+                    and orient2d(cx, cy, ax, ay, wx, wy) >= 0.0):
+                ok = False
+    _hold(xy, ea, eb, ehead, eitem, enxt, ealive, vhead, vitem, vnxt, vdeg, vfree, buf)
+    return ok
 
 
 # -- the Python layer ----------------------------------------------------------------------------------

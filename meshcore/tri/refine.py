@@ -85,6 +85,7 @@ from numba import njit
 
 from ..domain import PlanarDomain
 from ..errors import MeshError
+from ..flat import hold as _hold
 from ..mesh import CellBlock, Mesh
 from ..predicates import incircle, orient2d
 from ..sizing import default_size
@@ -113,14 +114,6 @@ PAUSE_EVERY = 100_000  # points between two pauses (about a tenth of a second of
 # array it takes (70% of the kernel's time when helpers returned arrays and grew them as they went).
 # So capacity is checked once per insertion in the kernel, helpers take arrays and return scalars,
 # and arrays are reassigned only where they grow.
-
-
-@njit(**_JIT)
-def _hold(*arrays):
-    """Nothing, compiled away.  A helper ends by passing its arrays here so that all of them stay live to
-    its end; numba then drops their references in one place, its refcount pruning removes the pairs, and
-    the helper costs no atomic increments (a helper with nested branches otherwise paid two per array
-    per call)."""
 
 
 @njit(**_JIT)
