@@ -194,8 +194,7 @@ def volume_mesh(surface, method: str = "octree", size=None, progress=None, radiu
     else:
         from .tet.stuffing import stuffing
 
-        progress.update(method, 0.1)
-        mesh, rep = stuffing(surface, size=size)
+        mesh, rep = stuffing(surface, size=size, progress=progress.span(0.05, 0.95, method))
     seconds = time.perf_counter() - t
     progress.update("done", 1.0)
     times = dict(getattr(rep, "times", None) or {method: seconds})

@@ -305,3 +305,18 @@ def test_nested_solids_are_regions_and_each_shell_a_boundary_group():
     for k, radius in enumerate((1.0, 0.6, 0.3)):
         near = np.abs(rb - radius) < 0.05
         assert near.any() and np.all(tag[near] == k + 1)
+
+
+def test_stuffing_reports_its_phases_and_a_cancel_stops_it():
+    from meshcore.progress import Cancelled, Progress
+
+    seen = []
+    stuffing(icosphere(2), 0.3, progress=Progress(lambda p, f: seen.append((p, f))))
+    phases = [p for p, _ in seen]
+    assert phases[:2] == ["surface check", "lattice"] and "stencils" in phases
+    assert [f for _, f in seen] == sorted(f for _, f in seen)
+    progress = Progress()
+    progress._callback = lambda p, f: progress.cancel() if p == "cut points" else None
+    with pytest.raises(Cancelled):
+        stuffing(icosphere(2), 0.3, progress=progress)
+    assert progress.phase == "cut points"

@@ -601,11 +601,17 @@ def _dihedral_range(X, tets):
 
 # -- the method -------------------------------------------------------------------------------
 
-def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alpha_short: float = ALPHA_SHORT):
+def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alpha_short: float = ALPHA_SHORT,
+             progress=None):
     """Tetrahedral mesh of the solid a closed triangle surface bounds, by isosurface stuffing on a uniform BCC
     lattice of spacing ``size`` (default: the bounding box's diagonal / 20).  Returns (Mesh, StuffingReport);
-    see the module docstring for the method and the dihedral-angle guarantee (10.7 to 164.8 degrees)."""
+    see the module docstring for the method and the dihedral-angle guarantee (10.7 to 164.8 degrees).
+    ``progress`` (``meshcore.progress.Progress``) is told each of the six phases; a cancel stops at the next."""
+    from ..progress import Progress
+
+    progress = progress or Progress()
     t0 = time.perf_counter()
+    progress.update("surface check", 0.0)
     surf = closed_surface(surface_mesh)
     if not surf.ok:
         raise MeshError(surf.message())
@@ -628,11 +634,13 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
         shell[s] = i
 
     # 1. the lattice
+    progress.update("lattice", 0.1)
     X, tets = _lattice(tuple(int(k) for k in n))
     L = origin + X * (0.5 * h)
     nv = len(X)
     n_corners = int(np.prod(n + 1))
 
+    progress.update("inside and outside", 0.2)
     # 2. the field's sign: near vertices by the winding number, or by the face normal where the nearest
     # surface point is inside a face (the segment to it crosses nothing and meets the face head on); far
     # vertices by their component
@@ -659,6 +667,7 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
         far = label >= 0
         sign[far] = np.where(comp_inside[label[far]], -1, 1)
 
+    progress.update("cut points", 0.5)
     # 3. cut points on the edges of opposite sign
     s = sign[tets]
     cut_tets = tets[(s.min(axis=1) < 0) & (s.max(axis=1) > 0)]
@@ -674,6 +683,7 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
     black = (eu < n_corners) == (ev < n_corners)
     alpha = np.where(black, alpha_long, alpha_short)
 
+    progress.update("warping", 0.65)
     # 4. warping: violated vertices, each onto a cut point still standing
     cand_v = np.concatenate([eu, ev])
     cand_d = np.concatenate([t_cut, 1.0 - t_cut]) * np.concatenate([length, length])
@@ -692,6 +702,7 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
     kept_keys = keys[keep_cut]
     kept_pos = cut_pos[keep_cut]
 
+    progress.update("stencils", 0.75)
     # 5. stencils on every lattice tetrahedron with an inside vertex
     s = sign[tets]
     smin = s.min(axis=1)
@@ -712,6 +723,7 @@ def stuffing(surface_mesh: Mesh, size=None, alpha_long: float = ALPHA_LONG, alph
     if flat:
         raise MeshError(f"Internal error: {flat} flat tetrahedra (the warping left a degenerate stencil).")
 
+    progress.update("boundary and regions", 0.9)
     # 6. compact the nodes, find the boundary, classify
     used = np.zeros(len(Q), dtype=np.bool_)
     used[out.ravel()] = True
