@@ -102,27 +102,36 @@ def volumes(P, T):
     return np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
 
 
-def check_mesh(mesh, surface):
-    """Everything a correct stuffing mesh satisfies, whatever the shape."""
+def check_volume_mesh(mesh):
+    """What every correct tetrahedral mesh of a solid satisfies (the stuffing and Delaunay tests share it):
+    valid, every tetrahedron positive by exact orient3d, conforming (a face shared by two tetrahedra or on the
+    boundary block, which holds exactly the faces used once), a closed, consistently oriented boundary facing
+    outwards (it encloses the tetrahedra's volume).  Returns (points, tetrahedra, boundary, volume)."""
     P = mesh.points
     tets = mesh.cells_of("tetra")
     tris = mesh.cells_of("triangle")
     assert len(tets) and len(tris)
-    assert validity.check(mesh).valid, validity.check(mesh).summary()
+    rep = validity.check(mesh)
+    assert rep.valid, rep.summary()
     assert _not_positive(P, tets) == 0
-    # conformity: a face is shared by two tetrahedra or lies on the boundary, and the boundary is the faces used once
     F = np.sort(tets[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3), axis=1)
     faces, counts = np.unique(F, axis=0, return_counts=True)
     assert counts.max() == 2
     once = {tuple(f) for f in faces[counts == 1].tolist()}
     assert once == {tuple(f) for f in np.sort(tris, axis=1).tolist()} and len(once) == len(tris)
-    # the boundary is closed and consistently oriented: every directed edge once, its reverse once
+    # closed and consistently oriented: every directed edge once, its reverse once
     E = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     directed = {tuple(e) for e in E.tolist()}
     assert len(directed) == len(E) and all((b, a) in directed for a, b in directed)
-    # and faces outwards: the volume it encloses is the tetrahedra's
+    vol = volumes(P, tets).sum()
     enclosed = np.einsum("ij,ij->i", P[tris[:, 0]], np.cross(P[tris[:, 1]], P[tris[:, 2]])).sum() / 6.0
-    assert enclosed == pytest.approx(volumes(P, tets).sum(), rel=1e-9)
+    assert enclosed == pytest.approx(vol, rel=1e-9)
+    return P, tets, tris, vol
+
+
+def check_mesh(mesh, surface):
+    """Everything a correct stuffing mesh satisfies, whatever the shape."""
+    P, tets, tris, _ = check_volume_mesh(mesh)
     # classification
     on = np.zeros(len(P), bool)
     on[tris.ravel()] = True

@@ -8,13 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from meshcore import CellBlock, Mesh, MeshError, validity
-from meshcore.predicates import insphere, orient3d
+from meshcore import CellBlock, Mesh, MeshError
+from meshcore.predicates import insphere
 from meshcore.progress import Cancelled, Progress
 from meshcore.tet.mesher import delaunay_mesh
 from meshcore.tet.refine import REGULAR_RADIUS, tet_measures
 from meshcore.tet.slivers import qualities
-from test_stuffing import cube, enclosed_volume, icosphere, torus
+from test_stuffing import check_volume_mesh, cube, enclosed_volume, icosphere, torus, volumes
 
 # -- input surfaces, outward triangles ----------------------------------------------------------
 
@@ -109,17 +109,6 @@ def rotated(mesh, angles):
 
 
 @njit(cache=False)
-def _not_positive(P, T):
-    bad = 0
-    for t in range(T.shape[0]):
-        a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
-        if orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
-                    P[d, 0], P[d, 1], P[d, 2]) >= 0.0:  # orient3d < 0 is positive volume in VTK's order
-            bad += 1
-    return bad
-
-
-@njit(cache=False)
 def _inside_circumspheres(P, T):
     """How many (tetrahedron, node) pairs have the node strictly inside the circumsphere (exact insphere)."""
     bad = 0
@@ -131,11 +120,6 @@ def _inside_circumspheres(P, T):
                         P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0:
                 bad += 1
     return bad
-
-
-def volumes(P, T):
-    a, b, c, d = (P[T[:, i]] for i in range(4))
-    return np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6.0
 
 
 def covers_input(mesh, surface, tol=1e-9, facing=None):
@@ -171,26 +155,7 @@ def covers_input(mesh, surface, tol=1e-9, facing=None):
 
 def check_mesh(mesh, surface, volume=None, facing=None):
     """Everything a correct mesh of ``surface``'s solid satisfies, whatever the shape."""
-    P = mesh.points
-    tets = mesh.cells_of("tetra")
-    tris = mesh.cells_of("triangle")
-    assert len(tets) and len(tris)
-    rep = validity.check(mesh)
-    assert rep.valid, rep.summary()
-    assert _not_positive(P, tets) == 0
-    # conformity: a face is shared by two tetrahedra or lies on the boundary, and the boundary is the faces used once
-    Fc = np.sort(tets[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3), axis=1)
-    faces, counts = np.unique(Fc, axis=0, return_counts=True)
-    assert counts.max() == 2
-    once = {tuple(f) for f in faces[counts == 1].tolist()}
-    assert once == {tuple(f) for f in np.sort(tris, axis=1).tolist()} and len(once) == len(tris)
-    # closed and consistently oriented: every directed edge once, its reverse once
-    E = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    directed = {tuple(e) for e in E.tolist()}
-    assert len(directed) == len(E) and all((b, a) in directed for a, b in directed)
-    vol = volumes(P, tets).sum()
-    enclosed = np.einsum("ij,ij->i", P[tris[:, 0]], np.cross(P[tris[:, 1]], P[tris[:, 2]])).sum() / 6.0
-    assert enclosed == pytest.approx(vol, rel=1e-9)
+    P, tets, tris, vol = check_volume_mesh(mesh)
     assert vol == pytest.approx(enclosed_volume(surface) if volume is None else volume, rel=1e-9)
     covers_input(mesh, surface, facing=facing)
     # classification: boundary nodes on model faces, the others in the region
