@@ -135,3 +135,35 @@ def test_refinement_pauses_inside_the_kernel_without_changing_the_mesh(monkeypat
     with pytest.raises(Cancelled):
         refine.refine(square(), 30, max_area=2e-4, size=float("inf"), progress=progress)
     assert len(calls) == 3  # it stopped at the pause after the cancel, not at the end
+
+
+def test_the_front_pauses_to_report_and_takes_a_cancel_there(monkeypatch):
+    """Frontal-Delaunay's kernel stops every PAUSE_EVERY points: the paused mesh is as valid and as good, and a
+    cancel at a pause ends the work there."""
+    from meshcore import quality
+    from meshcore.tri import frontal
+    from planar_checks import check_planar_mesh
+
+    d = square()
+    whole, _ = frontal.frontal(d, size=0.02)
+    monkeypatch.setattr(frontal, "PAUSE_EVERY", 500)
+    seen = []
+    paused, rep = frontal.frontal(d, size=0.02, progress=Progress(lambda p, f: seen.append((p, f))))
+    check_planar_mesh(d, paused, [np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)])
+    pauses = [f for p, f in seen if p.startswith("advance (")]
+    assert len(pauses) >= rep.inserted // 500 - 1 and pauses == sorted(pauses)
+    assert abs(paused.n_points - whole.n_points) <= 0.02 * whole.n_points
+    assert quality.measure(paused, "radius_ratio").mean() >= quality.measure(whole, "radius_ratio").mean() - 1e-3
+    progress = Progress()
+    calls = []
+
+    def cancel_at_second_pause(phase, fraction):
+        if phase.startswith("advance ("):
+            calls.append(phase)
+            if len(calls) == 2:
+                progress.cancel()
+
+    progress._callback = cancel_at_second_pause
+    with pytest.raises(Cancelled):
+        frontal.frontal(d, size=0.02, progress=progress)
+    assert len(calls) == 2

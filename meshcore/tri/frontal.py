@@ -26,7 +26,9 @@ Phases:
    segment or on a vertex falls back to the circumcentre; when that fails too
    the triangle is accepted as it is.  Sizes inside the kernel come from a
    background grid of h values sampled once (bilinear), since a Python
-   callable cannot run inside numba.
+   callable cannot run inside numba.  The kernel returns every
+   ``PAUSE_EVERY`` (100,000) points so that progress is told and a cancel
+   taken, and starts again from the triangles' status.
 3. smooth: ``smooth`` rounds of one Laplacian sweep over the placed points
    (a move is kept only when every triangle around the point stays strictly
    counter-clockwise, exact orient2d, so no point leaves the domain), each
@@ -75,6 +77,7 @@ _JIT = dict(cache=True, nogil=True)
 
 TOL = 0.3  # accept R <= (1 + TOL) h / sqrt(3); Gmsh's frontal uses R / h < sqrt(2) / 2, about TOL = 0.22
 SMOOTH = 4  # Laplacian sweeps over the placed points before the final triangulation (0: none)
+PAUSE_EVERY = 100_000  # points between two pauses of the front (progress, cancel)
 POLISH_BELOW = 46.0  # degrees: triangles under this get their nodes polished (optimize.polish)
 GRID = 256  # background size grid: at most GRID x GRID cells over the bounding box
 SQ3 = np.sqrt(3.0)
@@ -436,14 +439,24 @@ def frontal(domain: PlanarDomain, size=None, min_angle=None, max_area=None, seed
     progress.update("advance", 0.15)
     status = np.where(alive, _ACTIVE, _DEAD).astype(np.int8)
     status = np.concatenate([status, np.full(max(0, tri.shape[0] // 3 - nt), _ACTIVE, np.int8)])
-    if budget is None:  # twice the points that fill the bounding box at the sampled sizes (about 2 / (sqrt 3 h^2))
-        box = float(np.prod(np.maximum(hi - lo, 0.0)))
-        expected = box * float(np.mean(1.0 / g ** 2)) * 2.0 / SQ3
+    box = float(np.prod(np.maximum(hi - lo, 0.0)))
+    expected = box * float(np.mean(1.0 / g ** 2)) * 2.0 / SQ3  # the points that fill the bounding box
+    if budget is None:  # twice those (about 2 / (sqrt 3 h^2) per unit area)
         budget = int(2 * expected + 1000)
     n0 = npts
-    xy, tri, half, cons, vh, npts, nt, status, inserted, fallbacks, given_up = _advance(
-        xy, tri, half, cons, vh, np.int64(npts), np.int64(nt), status, g, gx0, gy0, gdx, gdy, float(tol),
-        np.int64(budget), snap)
+    # the kernel stops every PAUSE_EVERY points so that progress is told and a cancel taken; it starts again
+    # from the triangles' status (the heap is rebuilt, so a paused run may differ from one in a single call
+    # by the order of ties, never in its guarantees)
+    inserted = fallbacks = given_up = 0
+    while True:
+        chunk = int(min(PAUSE_EVERY, budget - inserted))
+        xy, tri, half, cons, vh, npts, nt, status, k, fb, gu = _advance(
+            xy, tri, half, cons, vh, np.int64(npts), np.int64(nt), status, g, gx0, gy0, gdx, gdy, float(tol),
+            np.int64(chunk), snap)
+        inserted, fallbacks, given_up = inserted + k, fallbacks + fb, given_up + gu
+        if k < chunk or inserted >= budget:
+            break
+        progress.update(f"advance ({inserted:,} points)", 0.15 + 0.55 * inserted / (inserted + expected))
 
     progress.update("smooth", 0.7)
     stack = np.empty(64, dtype=np.int64)
