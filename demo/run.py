@@ -1,8 +1,8 @@
 """make demo: the AutoMesh operators on a scene of Blender primitives, headless.
 
 Builds the scene, runs every operator the extension has on it (quality
-analysis, validity check, every planar method, tetrahedra of the icosphere
-shown cut open), saves demo/out/demo.blend, renders one
+analysis, validity check, every planar method, the icosphere's tetrahedra by
+the octree and the Delaunay mesher shown cut open), saves demo/out/demo.blend, renders one
 PNG per result with its quality colours (Cycles, a few samples, mesh edges
 drawn by a wireframe shader), and prints a summary table.
 """
@@ -173,13 +173,13 @@ def generate(sources, methods, mat):
     return made
 
 
-def tetrahedralise(src, mat):
+def tetrahedralise(src, mat, method="OCTREE", size=0.12):
     """Fill a closed primitive with tetrahedra and show them cut open (the view coloured by min dihedral angle)."""
     for o in bpy.context.view_layer.objects:
         o.select_set(o is src)
     bpy.context.view_layer.objects.active = src
     t = time.perf_counter()
-    bpy.ops.automesh.generate(element_type="TET", method="OCTREE", size=0.12)
+    bpy.ops.automesh.generate(element_type="TET", method=method, size=size)
     seconds = time.perf_counter() - t
     vol = bpy.context.active_object
     vol.data.materials.clear()
@@ -253,9 +253,11 @@ def main():
         overlay_of[new.name] = edge_overlay(new, 0.002 * max(new.dimensions))
     images += list(render([new for _, _, new, _ in made], overlay_of, scene, "mesh"))
 
-    cut, tet_seconds = tetrahedralise(next(o for o in objects if o.name == "Icosphere"), mat)
-    overlay_of[cut.name] = edge_overlay(cut, 0.002 * max(cut.dimensions))
-    images += list(render([cut], overlay_of, scene, "cut"))
+    ico = next(o for o in objects if o.name == "Icosphere")
+    cuts = [tetrahedralise(ico, mat, "OCTREE", 0.12), tetrahedralise(ico, mat, "DELAUNAY", 0.2)]
+    for cut, _ in cuts:
+        overlay_of[cut.name] = edge_overlay(cut, 0.002 * max(cut.dimensions))
+    images += list(render([cut for cut, _ in cuts], overlay_of, scene, "cut"))
     for obj in scene.objects:
         obj.hide_render = False
     bpy.ops.wm.save_as_mainfile(filepath=str(OUT / "demo.blend"))
@@ -275,9 +277,10 @@ def main():
         r = new.automesh
         angle = min_angle_of(new)
         print(f"{src:<14} {method.lower():<16} {r.count:>9} {angle:>9.2f} {r.mean:>8.4f} {r.worst:>8.4f} {seconds:>8.2f}")
-    r = cut.automesh
-    print(f"\ntetrahedra: {cut.name}: {r.count} tetrahedra, min dihedral {r.worst:.2f} degrees, mean {r.mean:.2f}, "
-          f"{tet_seconds:.2f} s; shown cut across Y")
+    for cut, tet_seconds in cuts:
+        r = cut.automesh
+        print(f"\ntetrahedra: {cut.name}: {r.count} tetrahedra, min dihedral {r.worst:.2f} degrees, mean "
+              f"{r.mean:.2f}, {tet_seconds:.2f} s; shown cut across Y")
     print(f"\nsaved {OUT / 'demo.blend'}")
     for p in images:
         print(f"rendered {p}")
