@@ -535,18 +535,23 @@ def _outer_edges(lev, ix, iy, child, tk, tv, cells, template, lc):
 
 
 @njit(**_JIT)
-def _clear(P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist, Q, R):
-    """Is every boundary piece farther than R[q] from Q[q]?  (Descends to the leaves near each point and
-    measures the distance to the pieces that meet them: ``plist[pptr[c]:pptr[c + 1]]`` for leaf c.)"""
-    out = np.ones(Q.shape[0], dtype=np.bool_)
+def _nearest(P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist, Q, R):
+    """For each point Q[q], the nearest boundary piece closer than R[q]: (piece or -1, parameter, distance).
+
+    The pieces are found through the leaves within R[q] (``plist[pptr[c]:pptr[c + 1]]`` for leaf c): a
+    piece point closer than R lies in such a leaf, and the piece meets it."""
+    n = Q.shape[0]
+    best = np.full(n, -1, dtype=np.int64)
+    bt = np.zeros(n)
+    bd = np.full(n, np.inf)
     stack = np.empty(4 * LEVELS + 8, dtype=np.int64)
-    for q in range(Q.shape[0]):
+    for q in range(n):
         px = Q[q, 0]
         py = Q[q, 1]
         r = R[q]
         stack[0] = 0
         top = 1
-        while top > 0 and out[q]:
+        while top > 0:
             top -= 1
             c = stack[top]
             side = S / float(np.int64(1) << lev[c])
@@ -569,10 +574,12 @@ def _clear(P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist, Q, R):
                 t = 0.0 if ll == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / ll, 0.0), 1.0)
                 ex = ax + t * dx - px
                 ey = ay + t * dy - py
-                if ex * ex + ey * ey < r * r:
-                    out[q] = False
-                    break
-    return out
+                dd = np.sqrt(ex * ex + ey * ey)
+                if dd < r and (dd < bd[q] or (dd == bd[q] and e < best[q])):
+                    bd[q] = dd
+                    bt[q] = t
+                    best[q] = e
+    return best, bt, bd
 
 
 @njit(**_JIT)
@@ -1140,8 +1147,9 @@ def _gap_points(tree: _Tree, P, seg, leaf, template, candidate, tkeys, lc, cdt) 
     pc, ps = tree.touch(P, seg, TOUCH)
     o = np.argsort(pc, kind="stable")
     pptr = np.concatenate([[0], np.cumsum(np.bincount(pc, minlength=len(tree.lev)))])
-    ok = _clear(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, ps[o],
-                Q, CLEAR * side)
+    near, _, _ = _nearest(P, seg, tree.X0, tree.Y0, tree.S, tree.lev, tree.ix, tree.iy, tree.child, pptr, ps[o],
+                          Q, CLEAR * side)
+    ok = near < 0  # no boundary piece within CLEAR sides
     Q = Q[ok]
     if len(Q):
         Q = Q[_locate_all(cdt.xy[:cdt.npts], cdt.tri, cdt.half, cdt.alive, cdt.region, Q)[0]]

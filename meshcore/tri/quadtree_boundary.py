@@ -66,7 +66,7 @@ from numba import njit
 from ..domain import PlanarDomain
 from ..predicates import orient2d
 from .cdt import _EV_SPLIT, triangulate_domain
-from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all
+from .quadtree import CLEAR, LEVELS, _finer_across, _locate_all, _nearest
 
 _JIT = {"cache": True, "nogil": True}
 
@@ -117,55 +117,7 @@ def _cell_sides(lev, ix, iy, child, tk, tv, cells, lc):
     return out[:m], own[:m]
 
 
-# -- step 2: nearest boundary points -----------------------------------------------------------------
-
-
-@njit(**_JIT)
-def _nearest(P, seg, X0, Y0, S, lev, ix, iy, child, pptr, plist, Q, R):
-    """For each point Q[q], the nearest boundary piece closer than R[q]: (piece or -1, parameter, distance).
-
-    The pieces are found through the leaves within R[q] (``plist[pptr[c]:pptr[c + 1]]`` for leaf c): a
-    piece point closer than R lies in such a leaf, and the piece meets it."""
-    n = Q.shape[0]
-    best = np.full(n, -1, dtype=np.int64)
-    bt = np.zeros(n)
-    bd = np.full(n, np.inf)
-    stack = np.empty(4 * LEVELS + 8, dtype=np.int64)
-    for q in range(n):
-        px = Q[q, 0]
-        py = Q[q, 1]
-        r = R[q]
-        stack[0] = 0
-        top = 1
-        while top > 0:
-            top -= 1
-            c = stack[top]
-            side = S / float(np.int64(1) << lev[c])
-            x0 = X0 + ix[c] * side
-            y0 = Y0 + iy[c] * side
-            if px + r < x0 or px - r > x0 + side or py + r < y0 or py - r > y0 + side:
-                continue
-            if child[c] >= 0:
-                for k in range(4):
-                    stack[top] = child[c] + k
-                    top += 1
-                continue
-            for m in range(pptr[c], pptr[c + 1]):
-                e = plist[m]
-                ax = P[seg[e, 0], 0]
-                ay = P[seg[e, 0], 1]
-                dx = P[seg[e, 1], 0] - ax
-                dy = P[seg[e, 1], 1] - ay
-                ll = dx * dx + dy * dy
-                t = 0.0 if ll == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / ll, 0.0), 1.0)
-                ex = ax + t * dx - px
-                ey = ay + t * dy - py
-                dd = np.sqrt(ex * ex + ey * ey)
-                if dd < r and (dd < bd[q] or (dd == bd[q] and e < best[q])):
-                    bd[q] = dd
-                    bt[q] = t
-                    best[q] = e
-    return best, bt, bd
+# -- step 2: nearest boundary points (quadtree._nearest, the tree's query) ----------------------------
 
 
 @njit(**_JIT)
