@@ -321,23 +321,52 @@ def grid_bits(n):
     return min(HILBERT_BITS, max(8, b + (b & 1)))
 
 
-def brio_order(points, seed=0):
-    """The insertion order (an int64 permutation) of (n, 2) points: BRIO rounds along a Hilbert curve."""
-    xy = np.ascontiguousarray(points, dtype=np.float64)
-    n = len(xy)
+@njit(cache=True, nogil=True)
+def _last_round(n):
+    """``_rounds_for(n)`` in integers: the largest k with MIN_FIRST_ROUND 2^k <= n (0 for n <= MIN_FIRST_ROUND)."""
+    k = 0
+    while n >= (np.int64(MIN_FIRST_ROUND) << (k + 1)):
+        k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def _grid_bits(n):
+    """``grid_bits(n)`` in integers: b = ceil(log2(n) / 2) + 4 (the least k with 4^k >= n, plus 4), made even,
+    clamped to [8, HILBERT_BITS]."""
+    k = 0
+    while (np.int64(1) << (2 * k)) < max(n, 2):
+        k += 1
+    b = k + 4
+    return min(HILBERT_BITS, max(8, b + (b & 1)))
+
+
+@njit(cache=True, nogil=True)
+def _order(xy, seed, digit, nxt):
+    """``brio_order`` of a contiguous (n, 2) float64 array, as one kernel (``seed`` already cut to 32 bits)."""
+    n = xy.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     x0, y0, x1, y1 = _bounds(xy)
     extent = max(x1 - x0, y1 - y0)
-    bits = grid_bits(n)
-    scale = ((1 << bits) - 1) / extent if extent > 0 else 0.0
-    last = _rounds_for(n)
-    keys = _brio_keys(xy, x0, y0, scale, bits, last, int(seed) & 0xFFFFFFFF,
-                      _HILBERT_DIGIT, _HILBERT_NEXT)
-    nbits = 2 * bits + max(last, 1).bit_length()
-    order, skeys = _radix_argsort(keys, nbits)
-    _refine_crowded_cells(xy, order, skeys, bits, last, x0, y0, scale, _HILBERT_DIGIT, _HILBERT_NEXT, CROWDED_CELL)
+    bits = _grid_bits(n)
+    scale = ((np.int64(1) << bits) - 1) / extent if extent > 0 else 0.0
+    last = _last_round(n)
+    keys = _brio_keys(xy, x0, y0, scale, bits, last, seed, digit, nxt)
+    m = max(last, 1)
+    length = 0
+    while m > 0:  # m.bit_length()
+        length += 1
+        m >>= 1
+    order, skeys = _radix_argsort(keys, 2 * bits + length)
+    _refine_crowded_cells(xy, order, skeys, bits, last, x0, y0, scale, digit, nxt, CROWDED_CELL)
     return order
+
+
+def brio_order(points, seed=0):
+    """The insertion order (an int64 permutation) of (n, 2) points: BRIO rounds along a Hilbert curve."""
+    xy = np.ascontiguousarray(points, dtype=np.float64)
+    return _order(xy, int(seed) & 0xFFFFFFFF, _HILBERT_DIGIT, _HILBERT_NEXT)
 
 
 # -- three dimensions -------------------------------------------------------------------------------

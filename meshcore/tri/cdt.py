@@ -52,9 +52,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..brio import brio_order
+from ..brio import _HILBERT_DIGIT, _HILBERT_NEXT, _order
 from ..domain import PlanarDomain
 from ..errors import MeshError
+from ..flat import hold as _hold
 from ..mesh import Mesh
 from ..predicates import orient2d
 from .assemble import classified_mesh
@@ -173,12 +174,16 @@ def _find_edge(tri, half, vh, u, v):
     """The half-edge u -> v, or -1."""
     e0 = vh[u]
     e = e0
+    found = -1
     while True:
         if tri[_nxt(e)] == v:
-            return e
+            found = e
+            break
         e = half[_prv(e)]
         if e == e0:
-            return -1
+            break
+    _hold(tri, half, vh)  # one exit: no reference counts per call (docs/refine.md, "What made it slow")
+    return found
 
 
 @njit(**_JIT)
@@ -412,6 +417,27 @@ def _flip_pass(xy, tri, half, cons, vh, cross, k, u, v, any_convex, touched, nto
 
 
 @njit(**_JIT)
+def _mark_edges(tri, half, cons, vh, todo, top):
+    """Pop the pieces on top of ``todo`` that are edges already (most segments of most domains), marking them,
+    until one needs more (not an edge, or an edge of another segment); returns the new top.  What the
+    recovery loop would do with them, in a helper that carries no array from one iteration to the next:
+    the loop's own iterations cost reference counts on every array it may reassign."""
+    while top > 0:
+        u = todo[top - 3]
+        v = todo[top - 2]
+        sid = todo[top - 1]
+        if u != v:
+            e = _find_edge(tri, half, vh, u, v)
+            if e < 0 or (cons[e] != 0 and cons[e] != sid + 1):
+                break
+            cons[e] = sid + 1
+            cons[half[e]] = sid + 1
+        top -= 3
+    _hold(tri, half, cons, vh, todo)
+    return top
+
+
+@njit(**_JIT)
 def _recover(xy0, tri, half, nt, segs, max_new, snap):
     """Recover every segment of ``segs`` (kernel vertex ids) in the Delaunay triangulation (tri, half, nt).
 
@@ -452,11 +478,22 @@ def _recover(xy0, tri, half, nt, segs, max_new, snap):
     seed = np.int64(54321)
     status = _OK
     while top > 0 and status == _OK:
+        top = _mark_edges(tri, half, cons, vh, todo, top)
+        if top == 0:
+            break
         top -= 3
         u = todo[top]
         v = todo[top + 1]
         sid = todo[top + 2]
         if u == v:
+            continue
+        e = _find_edge(tri, half, vh, u, v)  # most segments are edges already (what _walk would say first)
+        if e >= 0:
+            if cons[e] == 0:
+                cons[e] = sid + 1
+                cons[half[e]] = sid + 1
+            elif cons[e] != sid + 1:
+                events, nev = _log(events, nev, np.int64(_EV_OVERLAP), sid, np.int64(cons[e] - 1), np.int64(-1))
             continue
         any_convex = sid < 0  # False, typed as a run-time bool (one compiled _flip_pass)
         passes = 0
@@ -793,62 +830,136 @@ class CDTArrays:
         return _vertex_handles(self.tri, np.int64(self.nt), np.int64(max(self.xy.shape[0], self.npts)))
 
 
-def triangulate_domain(domain: PlanarDomain, seed: int = 0) -> CDTArrays:
-    """Phases 1-4 of the CDT (insert, recover, restore, classify) on the kernel's arrays; MeshError for bad domains."""
-    if not isinstance(domain, PlanarDomain):
-        raise MeshError("cdt needs a PlanarDomain (meshcore.domain); build one from points and segments, "
-                        "PlanarDomain.from_loops or meshcore.poly.read_poly.")
-    domain.validate_graph()  # cheap, and the kernels trust indices: a domain may have been edited since
-    if len(domain.segment_markers) != len(domain.segments):
-        raise MeshError(f"There are {len(domain.segment_markers)} segment markers for {len(domain.segments)} segments.")
-    pts = domain.points
-    n = len(pts)
-    if n < 3:
-        raise MeshError(f"A triangulation needs at least 3 points; the domain has {n}.")
-    if np.abs(pts).max() > MAX_COORDINATE:
-        raise MeshError(f"Coordinates must stay below {MAX_COORDINATE:.0e} in magnitude, so that the exact "
-                        "predicates cannot overflow; scale the domain down first.")
-    seg_in = domain.segments
-    ns = len(seg_in)
+# _cdt status, beyond _OK
+_NO_AREA = 1  # all points on one line, or coincident
+_RECOVERY_POINTS = 2  # intersections kept making points
+_RECOVERY_STUCK = 3
+_NO_INTERIOR = 4
 
+
+@njit(**_JIT)
+def _graph_fault(pts, segs):
+    """Is anything wrong that ``PlanarDomain.validate_graph`` refuses (a non-finite coordinate, a segment index
+    out of range, a zero-length segment)?  And the largest |coordinate|.  One pass, no temporaries."""
+    n = pts.shape[0]
+    big = 0.0
+    fault = False
+    for i in range(n):
+        for j in range(2):
+            v = pts[i, j]
+            if not np.isfinite(v):
+                fault = True
+            big = max(big, abs(v))
+    for i in range(segs.shape[0]):
+        a = segs[i, 0]
+        b = segs[i, 1]
+        if a < 0 or a >= n or b < 0 or b >= n:
+            fault = True
+        elif pts[a, 0] == pts[b, 0] and pts[a, 1] == pts[b, 1]:
+            fault = True
+    return fault, big
+
+
+@njit(**_JIT)
+def _cdt(pts, segs, holes, regions, seed, snap, digit, nxt):
+    """Phases 1-4 in one kernel, from the domain's arrays: BRIO order, insertion, recovery and restoration,
+    classification.  Returns (status, then the fields of ``CDTArrays`` in order); status is _OK or one of
+    the _NO_AREA ... _NO_INTERIOR codes (the arrays are then unusable)."""
+    n = pts.shape[0]
+    ns = segs.shape[0]
     # 1. insert
-    order = brio_order(pts, seed)
+    order = _order(pts, seed, digit, nxt)
     xy0 = _gather(pts, order)
     rank = np.empty(n, dtype=np.int64)
-    rank[order] = np.arange(n)
+    for i in range(n):
+        rank[order[i]] = i
     size = 3 * (2 * n + 2)
-    if size > np.iinfo(np.int32).max // 2:
-        raise MeshError(f"{n} points are more than this triangulator's int32 arrays can index.")
     tri = np.empty(size + 96, dtype=np.int32)
     half = np.empty(size + 96, dtype=np.int32)
     dup = np.full(n, -1, dtype=np.int64)
     nt, status = _triangulate(xy0, tri, half, dup)
+    kv = np.empty((ns, 2), dtype=np.int64)
+    for i in range(ns):
+        for j in range(2):
+            v = rank[segs[i, j]]
+            kv[i, j] = dup[v] if dup[v] >= 0 else v
     if status == _FEW_DISTINCT or status == _COLLINEAR:
-        raise MeshError("All the domain's points lie on one line (or coincide), so it encloses no area.")
-
+        none = np.zeros(0, dtype=np.int64)
+        return (_NO_AREA, xy0, tri, half, tri, np.int64(0), np.int64(n), rank, order, dup, kv, np.zeros(0, np.bool_),
+                none, none, none, none, np.int64(0))
     # 2-3. recover the segments, restore the CDT
-    kv = rank[seg_in]
-    kv = np.where(dup[kv] >= 0, dup[kv], kv)
     max_new = ns * (ns - 1) // 2 + 4 * ns + 64
-    snap = SNAP * float(np.abs(pts).max())
-    xy, tri, half, cons, nt, npts, events, status, flips = _recover(
-        xy0, tri, half, np.int64(nt), np.ascontiguousarray(kv, dtype=np.int64), np.int64(max_new), snap)
-    if status == _TOO_MANY_POINTS:
-        raise MeshError("Segment intersections kept creating new points (more than every pair of segments "
-                        "crossing would); the segments cross at angles too small for floating point.")
+    xy, tri, half, cons, nt, npts, events, status, flips = _recover(xy0, tri, half, np.int64(nt), kv,
+                                                                    np.int64(max_new), snap)
     if status != _OK:
-        raise MeshError("Segment recovery failed (an internal error): please report the domain that caused it.")
-
+        none = np.zeros(0, dtype=np.int64)
+        return (_RECOVERY_POINTS if status == _TOO_MANY_POINTS else _RECOVERY_STUCK, xy, tri, half, cons, nt, npts,
+                rank, order, dup, kv, np.zeros(0, np.bool_), none, none, none, events, flips)
     # 4. classify
+    alive, region, hole_state, region_state = _classify(xy[:npts], tri, half, cons, nt, holes, regions)
+    status = _NO_INTERIOR
+    for t in range(nt):
+        if alive[t]:
+            status = _OK
+            break
+    return (status, xy, tri, half, cons, nt, npts, rank, order, dup, kv, alive, region, hole_state, region_state,
+            events, flips)
+
+
+def _kernel_inputs(domain: PlanarDomain, seed: int):
+    """The domain's arrays as ``_cdt`` takes them, after the checks it relies on (MeshError with a sentence)."""
+    if not isinstance(domain, PlanarDomain):
+        raise MeshError("cdt needs a PlanarDomain (meshcore.domain); build one from points and segments, "
+                        "PlanarDomain.from_loops or meshcore.poly.read_poly.")
+    # the kernels trust indices and a domain may have been edited since it was built: check the graph again
+    # (one kernel pass; validate_graph's numpy pass only runs to say what is wrong)
+    pts = np.ascontiguousarray(domain.points, dtype=np.float64)
+    segs = np.ascontiguousarray(domain.segments, dtype=np.int64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or segs.ndim != 2 or segs.shape[1] != 2:
+        domain.validate_graph()
+        raise MeshError("The domain's points must be an (n, 2) array and its segments an (s, 2) array.")
+    fault, big = _graph_fault(pts, segs)
+    if fault:
+        domain.validate_graph()
+        raise MeshError("The domain's points or segments are invalid.")  # validate_graph says which
+    if len(domain.segment_markers) != len(segs):
+        raise MeshError(f"There are {len(domain.segment_markers)} segment markers for {len(segs)} segments.")
+    n = len(pts)
+    if n < 3:
+        raise MeshError(f"A triangulation needs at least 3 points; the domain has {n}.")
+    if big > MAX_COORDINATE:
+        raise MeshError(f"Coordinates must stay below {MAX_COORDINATE:.0e} in magnitude, so that the exact "
+                        "predicates cannot overflow; scale the domain down first.")
+    if 3 * (2 * n + 2) > (2 ** 31 - 1) // 2:
+        raise MeshError(f"{n} points are more than this triangulator's int32 arrays can index.")
     holes = np.ascontiguousarray(domain.holes, dtype=np.float64).reshape(-1, 2)
     regions = np.ascontiguousarray(domain.regions, dtype=np.float64).reshape(-1, 4)
-    alive, region, hole_state, region_state = _classify(xy[:npts], tri, half, cons, nt, holes, regions)
-    if not alive.any():
+    return pts, segs, holes, regions, int(seed) & 0xFFFFFFFF, SNAP * big, _HILBERT_DIGIT, _HILBERT_NEXT
+
+
+def _raise_for(status):
+    """The MeshError sentence for a failed ``_cdt`` status."""
+    if status == _NO_AREA:
+        raise MeshError("All the domain's points lie on one line (or coincide), so it encloses no area.")
+    if status == _RECOVERY_POINTS:
+        raise MeshError("Segment intersections kept creating new points (more than every pair of segments "
+                        "crossing would); the segments cross at angles too small for floating point.")
+    if status == _RECOVERY_STUCK:
+        raise MeshError("Segment recovery failed (an internal error): please report the domain that caused it.")
+    if status == _NO_INTERIOR:
         raise MeshError("Every triangle lies outside the boundary or in a hole, so the domain has no interior: "
                         "check that its outer boundary is a closed loop and that no hole seed lies inside the "
                         "part to be meshed.")
+
+
+def triangulate_domain(domain: PlanarDomain, seed: int = 0) -> CDTArrays:
+    """Phases 1-4 of the CDT (insert, recover, restore, classify) on the kernel's arrays; MeshError for bad domains."""
+    args = _kernel_inputs(domain, seed)
+    status, xy, tri, half, cons, nt, npts, rank, order, dup, kv, alive, region, hole_state, region_state, events, \
+        flips = _cdt(*args)
+    _raise_for(status)
     return CDTArrays(xy, tri, half, cons, int(nt), int(npts), rank, order, dup, kv, alive, region, hole_state,
-                     region_state, events, int(flips), snap)
+                     region_state, events, int(flips), args[5])
 
 
 def cdt_full(domain: PlanarDomain, seed: int = 0):

@@ -89,8 +89,8 @@ from ..flat import hold as _hold
 from ..mesh import CellBlock, Mesh
 from ..predicates import incircle, orient2d
 from ..sizing import default_size
-from .cdt import _entity_ids, _find_edge, triangulate_domain
-from .delaunay import MAX_COORDINATE, _nxt, _prv, _split_edge, _split_triangle, delaunay
+from .cdt import _cdt, _find_edge, _kernel_inputs, _raise_for
+from .delaunay import _nxt, _prv, _split_edge, _split_triangle, delaunay
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}  # no ZeroDivisionError paths: see _hold
 
@@ -354,6 +354,7 @@ WORK = ("pops", "stale_pops", "walk_steps", "cavity_triangles", "flips", "reject
 # when it stops for room, the sizes it needs
 (_NH, _NQ, _NPTS, _NT, _STAMP, _PENDING, _FAILS, _ITERS, _NEED_PTS, _NEED_TRI, _NEED_HEAP, _NEED_SEGQ, _NL,
  _NEED_STACK, _PAUSE_AT) = range(15)
+_NWORK = len(WORK)
 
 
 @njit(**_JIT)
@@ -756,23 +757,78 @@ def _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, 
     return status
 
 
-def _resized(a, rows, fill=None):
-    """a with exactly ``rows`` rows (a copy; new rows set to ``fill``, or left as they come: the kernel writes
-    a new triangle's or point's rows before it reads them)."""
-    if rows == a.shape[0]:
-        return a
-    if fill is None:
-        b = np.empty((rows,) + a.shape[1:], dtype=a.dtype)
-    else:
-        b = np.full((rows,) + a.shape[1:], fill, dtype=a.dtype)
-    k = min(rows, a.shape[0])
-    b[:k] = a[:k]
-    return b
-
-
+@njit(**_JIT)
 def _grown(size, need):
     """A new capacity for ``need`` rows: times 4, since each growth costs a kernel call."""
     return size if need <= size else max(need, 4 * size)
+
+
+@njit(**_JIT)
+def _rows(a, rows):
+    """1D a with exactly ``rows`` entries (a copy; new entries left as they come: the kernel writes a new
+    triangle's or point's entries before it reads them)."""
+    if rows == a.shape[0]:
+        return a
+    b = np.empty(rows, dtype=a.dtype)
+    for i in range(min(rows, a.shape[0])):
+        b[i] = a[i]
+    return b
+
+
+@njit(**_JIT)
+def _rows_filled(a, rows, fill):
+    """``_rows`` with the new entries set to ``fill``."""
+    if rows == a.shape[0]:
+        return a
+    b = np.full(rows, fill, dtype=a.dtype)
+    for i in range(min(rows, a.shape[0])):
+        b[i] = a[i]
+    return b
+
+
+@njit(**_JIT)
+def _rows2(a, rows):
+    """``_rows`` for a 2D array."""
+    if rows == a.shape[0]:
+        return a
+    b = np.empty((rows, a.shape[1]), dtype=a.dtype)
+    for i in range(min(rows, a.shape[0])):
+        for j in range(a.shape[1]):
+            b[i, j] = a[i, j]
+    return b
+
+
+@njit(**_JIT)
+def _grow_queues(hkey, hrow, lrow, segq, nseeds, nt, nq, nfound):
+    """The queues with room for a round's seeds: a heap and a stack row each, a segment per edge."""
+    hkey = _rows(hkey, _grown(hkey.shape[0], nseeds + 1))
+    hrow = _rows2(hrow, hkey.shape[0])
+    lrow = _rows2(lrow, _grown(lrow.shape[0], nseeds + 1))
+    segq = _rows2(segq, _grown(segq.shape[0], 3 * nt + nq + nfound))
+    return hkey, hrow, lrow, segq
+
+
+@njit(**_JIT)
+def _grow_state(xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq, st):
+    """The kernel's arrays grown to the sizes it asked for when it stopped with _ROOM (``st``)."""
+    cp = _grown(xy.shape[0], st[_NEED_PTS])
+    xy = _rows2(xy, cp)
+    vh = _rows_filled(vh, cp, -1)
+    vseg = _rows_filled(vseg, cp, -1)
+    ct = _grown(reg.shape[0], st[_NEED_TRI])
+    tri = _rows(tri, 3 * ct)
+    half = _rows(half, 3 * ct)
+    cons = _rows(cons, 3 * ct)
+    reg = _rows_filled(reg, ct, -1)
+    hv = _rows_filled(hv, ct, np.inf)
+    mark = _rows_filled(mark, ct, 0)
+    if stk.shape[0] < ct + 16:
+        stk = np.empty(ct + 16, dtype=np.int64)
+    hkey = _rows(hkey, _grown(hkey.shape[0], st[_NEED_HEAP]))
+    hrow = _rows2(hrow, hkey.shape[0])
+    lrow = _rows2(lrow, _grown(lrow.shape[0], st[_NEED_STACK]))
+    segq = _rows2(segq, _grown(segq.shape[0], st[_NEED_SEGQ]))
+    return xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq
 
 
 # -- the report -----------------------------------------------------------------------------------
@@ -993,6 +1049,179 @@ def _apices_and_shells(pts, segs, kv, nk):
     return apex_in, apex, shell
 
 
+@njit(**_JIT)
+def _prepare(xy, tri, half, cons, nt, npts, kv, alive, region, pts, segs, regions, max_area, max_points):
+    """The refinement kernel's state from the CDT's arrays: regions per triangle (R for none, -1 outside),
+    area bounds per region (``max_area`` <= 0: none), vertex handles, small-angle apices and shell flags,
+    and every array sized with room (from the area bound when there is one: about 1.7 triangles per
+    bound's worth of area).  Returns the arrays ``_seed`` and ``_refine_loop`` take, the in-domain
+    triangles (the first round's seeds), whether an area bound applies and the points it asks for."""
+    n = pts.shape[0]
+    R = regions.shape[0]
+    marea = np.zeros(R + 1)
+    for r in range(R):
+        if regions[r, 3] > 0.0:
+            marea[r] = regions[r, 3]
+    bounded = False
+    for r in range(R + 1):
+        if max_area > 0.0:
+            marea[r] = min(marea[r], max_area) if marea[r] > 0.0 else max_area
+        bounded = bounded or marea[r] > 0.0
+    cap_t = 2 * nt + 16
+    if bounded:
+        est = 0.0
+        for t in range(nt):
+            ma = marea[region[t] if region[t] >= 0 else R]
+            if alive[t] and ma > 0.0:
+                a = tri[3 * t]
+                b = tri[3 * t + 1]
+                c = tri[3 * t + 2]
+                area = 0.5 * abs((xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1])
+                                 - (xy[c, 0] - xy[a, 0]) * (xy[b, 1] - xy[a, 1]))
+                est += area / ma
+        cap_t = int(min(max(cap_t, 1.7 * est), 2 * max_points + 16))
+    cap_p = max(2 * xy.shape[0] + 16, cap_t // 2 + n + 16)
+    reg = np.full(cap_t, -1, dtype=np.int64)
+    nseeds = 0
+    for t in range(nt):
+        if alive[t]:
+            reg[t] = region[t] if region[t] >= 0 else R
+            nseeds += 1
+    seeds = np.empty(nseeds, dtype=np.int64)
+    nseeds = 0
+    for t in range(nt):
+        if alive[t]:
+            seeds[nseeds] = t
+            nseeds += 1
+    vh = np.full(cap_p, -1, dtype=np.int32)
+    for e in range(3 * nt):
+        if tri[e] >= 0:
+            vh[tri[e]] = e
+    apex_in, apex, shell = _apices_and_shells(pts, segs, kv, np.int64(n))
+    segu = kv[:, 0].copy()
+    segv = kv[:, 1].copy()
+    st = np.zeros(15, dtype=np.int64)
+    st[_NPTS] = npts
+    st[_PAUSE_AT] = np.int64(1) << 62  # no pause unless the caller sets one
+    st[_NT] = nt
+    st[_PENDING] = -1
+    return (_rows2(xy, cap_p), _rows(tri, 3 * cap_t), _rows(half, 3 * cap_t), _rows(cons, 3 * cap_t), vh, reg,
+            np.full(cap_t, np.inf), np.full(cap_p, -1, dtype=np.int64), np.zeros(cap_t, dtype=np.int64),
+            np.empty(cap_t + 16, dtype=np.int64), np.zeros(cap_t), np.zeros((cap_t, 4), dtype=np.int64),
+            np.zeros((cap_t, 4), dtype=np.int64), np.zeros((3 * cap_t, 2), dtype=np.int64),
+            np.empty(16, dtype=np.int64), st, np.zeros(_NWORK, dtype=np.int64), marea, apex_in, apex, shell,
+            segu, segv, seeds, bounded, max(cap_t // 2, 1))
+
+
+@njit(**_JIT)
+def _entity_ids(attr):
+    """``tri.assemble.entity_ids`` in a kernel: the attribute itself when every one is whole (and below 2^31
+    in magnitude), else its rank among the distinct values."""
+    m = attr.shape[0]
+    out = np.empty(m, dtype=np.int32)
+    whole = True
+    for i in range(m):
+        if not (np.floor(attr[i]) == attr[i] and abs(attr[i]) < 2.0 ** 31):
+            whole = False
+    if whole:
+        for i in range(m):
+            out[i] = np.int32(attr[i])
+        return out
+    values = np.sort(attr)
+    k = 0
+    for i in range(m):  # the distinct values, in order
+        if i == 0 or values[i] != values[k - 1]:
+            values[k] = values[i]
+            k += 1
+    distinct = values[:k]
+    for i in range(m):
+        out[i] = np.searchsorted(distinct, attr[i])
+    return out
+
+
+@njit(**_JIT)
+def _finish(xy, tri, half, cons, reg, nt, npts, rank, pts, segs, markers, regions, marea, apex_in, cos_bound):
+    """The result's arrays from the kernel's: nodes (input order, then new points, as (k, 3)), triangles and
+    their entity and region attribute, lines ordered by segment and along it with their markers, node
+    classification, and for the report the input nodes kept, the largest cosine of a smallest angle, the
+    triangles whose smallest angle's cosine exceeds ``cos_bound``, those over their area bound, and the
+    nodes of small-angle apices."""
+    n = pts.shape[0]
+    kept, node, tris, rg = _extract(tri, reg, np.int64(nt), np.int64(npts), rank, np.int64(n))
+    k = kept.shape[0]
+    points = np.zeros((k, 3))
+    n_in = 0
+    for i in range(k):
+        points[i, 0] = xy[kept[i], 0]
+        points[i, 1] = xy[kept[i], 1]
+        if kept[i] < n:
+            n_in += 1
+    ns = segs.shape[0]
+    ends = np.empty((ns, 4))
+    for s in range(ns):
+        for j in range(2):
+            ends[s, 2 * j] = pts[segs[s, j], 0]
+            ends[s, 2 * j + 1] = pts[segs[s, j], 1]
+    a, b, sid, pos = _segment_pieces(xy, tri, half, cons, reg, np.int64(nt), ends)
+    # by segment, then along it: a stable sort by position, then a stable counting sort by segment
+    by_pos = np.argsort(pos, kind="mergesort")
+    count = np.zeros(ns + 1, dtype=np.int64)
+    for i in range(sid.shape[0]):
+        count[sid[i] + 1] += 1
+    for s in range(ns):
+        count[s + 1] += count[s]
+    m = sid.shape[0]
+    lines = np.empty((m, 2), dtype=np.int64)
+    line_entity = np.empty(m, dtype=np.int32)
+    for i in range(m):
+        j = by_pos[i]
+        r = count[sid[j]]
+        count[sid[j]] += 1
+        lines[r, 0] = node[a[j]]
+        lines[r, 1] = node[b[j]]
+        line_entity[r] = markers[sid[j]]
+    R = regions.shape[0]
+    attr = np.zeros(tris.shape[0])
+    for i in range(tris.shape[0]):
+        if rg[i] < R:
+            attr[i] = regions[rg[i], 2]
+    tri_entity = _entity_ids(attr)
+    pe = _point_entities(k, tris, tri_entity, lines, line_entity)
+    cos, area = _angles(points, tris)
+    cos_max = -1.0
+    nb = 0
+    no = 0
+    for i in range(tris.shape[0]):
+        cos_max = max(cos_max, cos[i])
+        if cos[i] > cos_bound:
+            nb += 1
+        if marea[rg[i]] > 0.0 and area[i] > marea[rg[i]]:
+            no += 1
+    below = np.empty(nb, dtype=np.int64)
+    over = np.empty(no, dtype=np.int64)
+    nb = 0
+    no = 0
+    for i in range(tris.shape[0]):
+        if cos[i] > cos_bound:
+            below[nb] = i
+            nb += 1
+        if marea[rg[i]] > 0.0 and area[i] > marea[rg[i]]:
+            over[no] = i
+            no += 1
+    napex = 0
+    for i in range(n):
+        if apex_in[i]:
+            napex += 1
+    apices = np.empty(napex, dtype=np.int64)
+    napex = 0
+    for i in range(n):
+        if apex_in[i]:
+            apices[napex] = node[rank[i]]
+            napex += 1
+    return (points, tris, tri_entity, attr, lines, line_entity, np.full(m, np.nan), pe, n_in, cos_max, below, over,
+            apices)
+
+
 def _non_delaunay_pieces(xy, tri, half, cons, reg, nt, npts, rank, n, pts, seg_in):
     """Segment pieces (kernel vertex pairs) that are not edges of the Delaunay triangulation of the mesh's nodes."""
     kept, node, _, _ = _extract(tri, reg, np.int64(nt), np.int64(npts), rank, np.int64(n))
@@ -1006,6 +1235,58 @@ def _non_delaunay_pieces(xy, tri, half, cons, reg, nt, npts, rank, n, pts, seg_i
     v = np.maximum(node[a], node[b])
     bad = ~np.isin(u * N + v, codes)
     return np.column_stack([a[bad], b[bad]])
+
+
+@njit(**_JIT)
+def _no_result():
+    """``_finish``'s outputs, empty (what ``_refine_whole`` returns when it stops early)."""
+    e = np.zeros(0, dtype=np.int64)
+    return (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int32), np.zeros(0),
+            np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int32), np.zeros(0),
+            np.zeros((0, 2), dtype=np.int32), 0, 1.0, e, e, e)
+
+
+@njit(**_JIT)
+def _refine_whole(pts, segs, holes, regions, seed, snap, digit, nxt, markers, max_area, max_points, b2, offk, lens2,
+                  split, cos_bound):
+    """The whole refinement without a size field, nobody listening for progress: ``refine``'s sequence of
+    kernels (``_cdt``, ``_prepare``, ``_seed``, ``_refine_loop`` grown by ``_grow_state`` until done,
+    ``_finish``) with no Python in between, the same arrays and so the same mesh.  (On a mesh of a hundred
+    triangles the Python between the kernels cost more than the kernels.)  Returns (CDT status, refinement
+    status, ``_finish``'s outputs, the work counters)."""
+    n = pts.shape[0]
+    (cstat, xy, tri, half, cons, nt, npts, rank, order, dup, kv, alive, region, hole_state, region_state, events,
+     flips) = _cdt(pts, segs, holes, regions, seed, snap, digit, nxt)
+    if cstat != 0:
+        return cstat, _DONE, _no_result(), np.zeros(_NWORK, dtype=np.int64)
+    (xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, lrow, segq, found, st, work, marea, apex_in,
+     apex, shell, segu, segv, seeds, bounded, expected) = _prepare(xy, tri, half, cons, nt, npts, kv, alive,
+                                                                   region, pts, segs, regions, max_area, max_points)
+    both = max_points < 0  # False, as a run-time value: the kernels compiled for refine's calls are reused
+    hkey, hrow, lrow, segq = _grow_queues(hkey, hrow, lrow, segq, seeds.shape[0], nt, st[_NQ], found.shape[0])
+    _seed(xy, tri, half, cons, reg, hv, vseg, seeds, marea, b2, apex, segu, segv, n, hkey, hrow, lrow, segq, st,
+          split, both, lens2)
+    while True:
+        status = _refine_loop(xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, lrow, segq, found, st,
+                              work, marea, b2, offk, apex, segu, segv, n, max_points, shell, split, both, lens2)
+        if status != _ROOM:
+            break
+        xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq = _grow_state(
+            xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq, st)
+    if status != _DONE:
+        return cstat, status, _no_result(), work
+    return cstat, status, _finish(xy, tri, half, cons, reg, st[_NT], st[_NPTS], rank, pts, segs, markers, regions,
+                                  marea, apex_in, cos_bound), work
+
+
+def _raise_for_status(status, max_points):
+    """The MeshError sentence for a refinement kernel that stopped without finishing."""
+    if status == _STUCK:
+        raise MeshError("Refinement stopped making progress (segments too short for floating point to split, "
+                        "or an internal error): please report the domain that caused it.")
+    if status == _TOO_MANY:
+        raise MeshError(f"Refinement needed more than max_points = {max_points:,} points; raise max_points, "
+                        "relax the size or area bound, or lower min_angle.")
 
 
 def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=None, max_points=None, seed: int = 0,
@@ -1027,9 +1308,6 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     cancel stops the kernel there (``Cancelled``).
     """
     t0 = time.perf_counter()
-    from ..progress import Progress
-
-    progress = progress or Progress()
     if conforming and not split_boundary:
         raise MeshError("conforming=True splits segments until they are Delaunay edges, so it cannot be combined "
                         "with split_boundary=False.")
@@ -1050,36 +1328,11 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     if max_area is not None and not (math.isfinite(max_area) and max_area > 0):
         raise MeshError(f"max_area must be a positive number of square units, not {max_area!r}.")
     max_points = DEFAULT_MAX_POINTS if max_points is None else int(max_points)
-    pts = domain.points
-    n = len(pts)
-    if n < 3:
-        raise MeshError(f"A triangulation needs at least 3 points; the domain has {n}.")
-    if np.abs(pts).max() > MAX_COORDINATE:
-        raise MeshError(f"Coordinates must stay below {MAX_COORDINATE:.0e} in magnitude; scale the domain down.")
+    args = _kernel_inputs(domain, seed)  # MeshError for an unusable domain
+    pts, segs = args[0], args[1]
     no_size = isinstance(size, (int, float)) and not isinstance(size, bool) and size == math.inf
-    field = None if no_size else default_size(pts, domain.segments, size)
-    seg_in = domain.segments
-
-    # the CDT, as cdt_full builds it, kept as the kernel's arrays
-    progress.update("constrained triangulation", 0.0)
-    c = triangulate_domain(domain, seed)
-    progress.update("refinement", 0.1)
-    xy, tri, half, cons, nt, npts, rank, kv = c.xy, c.tri, c.half, c.cons, c.nt, c.npts, c.rank, c.kv
-    alive, region = c.alive, c.region
-    R = len(domain.regions)
-    reg = np.where(alive, np.where(region >= 0, region, R), -1).astype(np.int64)
-    marea = np.zeros(R + 1)
-    if R:
-        marea[:R] = np.where(domain.regions[:, 3] > 0, domain.regions[:, 3], 0.0)
-    if max_area is not None:
-        marea = np.where(marea > 0, np.minimum(marea, max_area), float(max_area))
-
-    # vertex handles, the small-angle apices, the segments' ends (kernel ids)
-    vh = c.vertex_handles()
-    apex_in, apex, shell = _apices_and_shells(pts, seg_in, kv, np.int64(n))
-    segu = np.ascontiguousarray(kv[:, 0])
-    segv = np.ascontiguousarray(kv[:, 1])
-    vseg = np.full(xy.shape[0], -1, dtype=np.int64)
+    field = None if no_size else default_size(pts, segs, size)
+    markers = np.ascontiguousarray(domain.segment_markers, dtype=np.int32)
 
     b2 = (1.0 / (2.0 * math.sin(math.radians(min_angle)))) ** 2
     c = math.cos(math.radians(min_angle))
@@ -1087,46 +1340,65 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
     # Triangle's diametral lenses: a point encroaches a segment when it sees it at 180 - 2 min_angle degrees or
     # more, not just 90 (fewer segment splits, same angle bound); conforming Delaunay needs the whole circle
     lens2 = 0.0 if conforming else math.cos(math.radians(2.0 * min_angle)) ** 2
-    # the kernel's arrays, with room to grow (the kernel asks for more when it needs it)
-    cap_t = 2 * nt + 16
-    if np.any(marea > 0):  # an area bound: about 1.6 triangles per bound's worth of area (equilateral-ish)
-        tt = tri[:3 * nt].reshape(nt, 3)
-        live = np.flatnonzero(reg[:nt] >= 0)
-        w = xy[tt[live]]
-        area = 0.5 * np.abs((w[:, 1, 0] - w[:, 0, 0]) * (w[:, 2, 1] - w[:, 0, 1])
-                            - (w[:, 2, 0] - w[:, 0, 0]) * (w[:, 1, 1] - w[:, 0, 1]))
-        ma = marea[reg[live]]
-        est = 1.7 * float(np.sum(area[ma > 0] / ma[ma > 0]))
-        cap_t = int(min(max(cap_t, est), 2 * max_points + 16))
-    cap_p = max(2 * xy.shape[0] + 16, cap_t // 2 + n + 16)
-    xy = _resized(xy, cap_p)
-    vh = _resized(vh, cap_p, -1)
-    vseg = np.full(cap_p, -1, dtype=np.int64)
-    tri = _resized(tri, 3 * cap_t)
-    half = _resized(half, 3 * cap_t)
-    cons = _resized(cons, 3 * cap_t)
-    reg = _resized(reg, cap_t, -1)
-    hv = np.full(cap_t, np.inf)
-    mark = np.zeros(cap_t, dtype=np.int64)
-    stk = np.empty(cap_t + 16, dtype=np.int64)
-    hkey = np.zeros(cap_t)
-    hrow = np.zeros((cap_t, 4), dtype=np.int64)
-    lrow = np.zeros((cap_t, 4), dtype=np.int64)
-    segq = np.zeros((3 * cap_t, 2), dtype=np.int64)
-    found = np.empty(16, dtype=np.int64)
-    st = np.zeros(15, dtype=np.int64)
-    st[_NPTS] = npts
-    st[_PAUSE_AT] = npts + PAUSE_EVERY
-    bounded = bool(np.any(marea > 0))
-    expected = max(cap_t // 2, 1)  # about the points an area bound asks for
-    st[_NT] = nt
-    st[_PENDING] = -1
-    work = np.zeros(len(WORK), dtype=np.int64)
+    cos_bound = math.cos(math.radians(min_angle - 1e-9))
+    bound_area = -1.0 if max_area is None else max_area
+    split = bool(split_boundary)
+    if field is None and not conforming and progress is None:
+        # one round and no one to report to: the whole sequence of kernels in one call
+        cstat, status, out, work = _refine_whole(*args, markers, bound_area, np.int64(max_points), b2, offk, lens2,
+                                                 split, cos_bound)
+        _raise_for(cstat)
+        _raise_for_status(status, max_points)
+        rounds = 1
+        conforming_splits = 0
+    else:
+        out, work, rounds, conforming_splits = _refine_rounds(
+            args, field, progress, conforming, split, markers, bound_area, max_points, b2, offk, lens2, cos_bound)
+    points, tris, tri_entity, attr, lines, line_entity, line_region, pe, n_in, cos_max, below, over, apices = out
+    mesh = Mesh(points, [CellBlock("triangle", tris, tri_entity), CellBlock("line", lines, line_entity)],
+                cell_data={"region": [attr, line_region]}, point_entity=pe)
+    report = RefineReport(
+        input_points=int(n_in),
+        added_points=len(points) - int(n_in),
+        rounds=rounds,
+        rejected=int(work[5] + work[6]),
+        work=dict(zip(WORK, work.tolist())),
+        min_angle=math.degrees(math.acos(min(1.0, float(cos_max)))),
+        small_angle_vertices=apices,
+        below_bound=below,
+        seconds=time.perf_counter() - t0,
+        over_area=over,
+        conforming_splits=int(conforming_splits),
+    )
+    return mesh, report
+
+
+def _refine_rounds(args, field, progress, conforming, split, markers, bound_area, max_points, b2, offk, lens2,
+                   cos_bound):
+    """``refine`` in rounds, with Python between the kernels: a size field evaluated between rounds, progress
+    told at every pause (a cancel taken there), conforming Delaunay's extra splits.  The same kernels as
+    ``_refine_whole``, in the same order.  Returns (``_finish``'s outputs, work counters, rounds, conforming
+    splits)."""
+    from ..progress import Progress
+
+    progress = progress or Progress()
+    pts, segs, regions = args[0], args[1], args[3]
+    n = len(pts)
+    progress.update("constrained triangulation", 0.0)
+    (cstat, xy, tri, half, cons, nt, npts, rank, order, dup, kv, alive, region, hole_state, region_state, events,
+     flips) = _cdt(*args)
+    _raise_for(cstat)
+    progress.update("refinement", 0.1)
+    (xy, tri, half, cons, vh, reg, hv, vseg, mark, stk, hkey, hrow, lrow, segq, found, st, work, marea, apex_in,
+     apex, shell, segu, segv, seeds, bounded, expected) = _prepare(xy, tri, half, cons, nt, npts, kv, alive,
+                                                                   region, pts, segs, regions, bound_area,
+                                                                   np.int64(max_points))
+    nt = int(nt)
+    npts = int(npts)
+    st[_PAUSE_AT] = npts + PAUSE_EVERY  # read here, not in a kernel: tests lower it
     rounds = 0
     conforming_splits = 0
-    split = bool(split_boundary)
     both = bool(conforming)
-    seeds = np.flatnonzero(reg[:nt] >= 0)
     while True:
         if field is not None and len(seeds):
             tt = tri[:3 * nt].reshape(nt, 3)[seeds]
@@ -1139,18 +1411,16 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
             if not conforming:
                 break
             # conforming Delaunay: split the segment pieces that are not edges of the nodes' Delaunay triangulation
-            bad = _non_delaunay_pieces(xy, tri, half, cons, reg, nt, npts, rank, n, pts, seg_in)
+            bad = _non_delaunay_pieces(xy, tri, half, cons, reg, nt, npts, rank, n, pts, segs)
             if not len(bad):
                 break
             conforming_splits += len(bad)
-            segq = _resized(segq, _grown(segq.shape[0], len(bad) + found.shape[0]))
+            segq = _rows2(segq, _grown(segq.shape[0], len(bad) + found.shape[0]))
             segq[:len(bad)] = bad
             st[_NQ] = len(bad)
         rounds += 1
-        hkey = _resized(hkey, _grown(hkey.shape[0], len(seeds) + 1))
-        hrow = _resized(hrow, hkey.shape[0])
-        lrow = _resized(lrow, _grown(lrow.shape[0], len(seeds) + 1))
-        segq = _resized(segq, _grown(segq.shape[0], 3 * nt + int(st[_NQ]) + found.shape[0]))
+        hkey, hrow, lrow, segq = _grow_queues(hkey, hrow, lrow, segq, np.int64(len(seeds)), np.int64(nt), st[_NQ],
+                                              np.int64(found.shape[0]))
         _seed(xy, tri, half, cons, reg, hv, vseg, seeds.astype(np.int64), marea, b2, apex, segu, segv, np.int64(n),
               hkey, hrow, lrow, segq, st, split, both, lens2)
         while True:
@@ -1165,63 +1435,13 @@ def refine(domain: PlanarDomain, min_angle: float = 20.0, max_area=None, size=No
                 continue
             if status != _ROOM:
                 break
-            cp = _grown(xy.shape[0], int(st[_NEED_PTS]))
-            xy = _resized(xy, cp)
-            vh = _resized(vh, cp, -1)
-            vseg = _resized(vseg, cp, -1)
-            ct = _grown(reg.shape[0], int(st[_NEED_TRI]))
-            tri = _resized(tri, 3 * ct)
-            half = _resized(half, 3 * ct)
-            cons = _resized(cons, 3 * ct)
-            reg = _resized(reg, ct, -1)
-            hv = _resized(hv, ct, np.inf)
-            mark = _resized(mark, ct, 0)
-            if stk.shape[0] < ct + 16:
-                stk = np.empty(ct + 16, dtype=np.int64)
-            hkey = _resized(hkey, _grown(hkey.shape[0], int(st[_NEED_HEAP])))
-            hrow = _resized(hrow, hkey.shape[0])
-            lrow = _resized(lrow, _grown(lrow.shape[0], int(st[_NEED_STACK])))
-            segq = _resized(segq, _grown(segq.shape[0], int(st[_NEED_SEGQ])))
-        if status == _STUCK:
-            raise MeshError("Refinement stopped making progress (segments too short for floating point to split, "
-                            "or an internal error): please report the domain that caused it.")
-        if status == _TOO_MANY:
-            raise MeshError(f"Refinement needed more than max_points = {max_points:,} points; raise max_points, "
-                            "relax the size or area bound, or lower min_angle.")
+            xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq = _grow_state(
+                xy, vh, vseg, tri, half, cons, reg, hv, mark, stk, hkey, hrow, lrow, segq, st)
+        _raise_for_status(status, max_points)
         npts = int(st[_NPTS])
         nt = int(st[_NT])
         # the triangles the round changed need their size (none without a size field)
         seeds = np.flatnonzero((reg[:nt] >= 0) & ~np.isfinite(hv[:nt])) if field is not None else seeds[:0]
-
-    # extract: nodes (input order, then new points), triangles, lines ordered by segment and along it
-    kept, node, tris_out, rg = _extract(tri, reg, np.int64(nt), np.int64(npts), rank, np.int64(n))
-    points_out = xy[kept]
-    ends = np.ascontiguousarray(pts[seg_in].reshape(-1, 4))
-    a_k, b_k, sid, pos = _segment_pieces(xy, tri, half, cons, reg, np.int64(nt), ends)
-    o = np.lexsort((pos, sid))
-    sid = sid[o]
-    lines_out = np.column_stack([node[a_k[o]], node[b_k[o]]])
-    line_entity = domain.segment_markers[sid].astype(np.int32)
-    attr = np.where(rg < R, domain.regions[np.minimum(rg, max(R - 1, 0)), 2] if R else 0.0, 0.0)
-    tri_entity = _entity_ids(attr)
-    pe = _point_entities(len(kept), tris_out, tri_entity, lines_out, line_entity)
-    mesh = Mesh(points_out,
-                [CellBlock("triangle", tris_out, tri_entity), CellBlock("line", lines_out, line_entity)],
-                cell_data={"region": [attr.astype(np.float64), np.full(len(lines_out), np.nan)]},
-                point_entity=pe)
-    cos, tarea = _angles(points_out, tris_out)
-    bound = marea[rg]
-    report = RefineReport(
-        input_points=int(np.count_nonzero(kept < n)),
-        added_points=int(np.count_nonzero(kept >= n)),
-        rounds=rounds,
-        rejected=int(work[5] + work[6]),
-        work=dict(zip(WORK, work.tolist())),
-        min_angle=math.degrees(math.acos(min(1.0, float(cos.max())))),
-        small_angle_vertices=node[rank[np.flatnonzero(apex_in)]],
-        below_bound=np.flatnonzero(cos > math.cos(math.radians(min_angle - 1e-9))),
-        seconds=time.perf_counter() - t0,
-        over_area=np.flatnonzero((bound > 0) & (tarea > bound)),
-        conforming_splits=int(conforming_splits),
-    )
-    return mesh, report
+    out = _finish(xy, tri, half, cons, reg, np.int64(nt), np.int64(npts), rank, pts, segs, markers, regions, marea,
+                  apex_in, cos_bound)
+    return out, work, rounds, conforming_splits
