@@ -1,7 +1,7 @@
 """Delaunay refinement: meshcore's refine vs Shewchuk's Triangle and Gmsh's Delaunay, side by side.
 
     python bench/refine.py
-    python bench/refine.py --profile-small   # where a small mesh's fixed cost goes
+    python bench/refine.py --profile-small   # where a small mesh's time goes (refine's parts, Triangle)
 
 Three domains (a square with two circular holes, a 12-tooth gear with a hole,
 a 40-point random star with a hole), each meshed with Triangle's switches
@@ -226,52 +226,94 @@ def main():
 
 
 def profile_small():
-    """Where the fixed cost of a small refinement goes: each kernel and step of ``refine(d, 30,
-    size=inf)`` timed by wrapping it, best of 400 runs per piece, next to Triangle's whole pq30 run."""
-    import collections
-
+    """Where a small refinement's time goes.  ``refine(d, 30, size=inf)`` against Triangle's whole pq30 run,
+    best of 400 interleaved calls; then its parts, each best of 400: the Python checks (``_kernel_inputs``),
+    the one kernel call (``_refine_whole``), building the Mesh from its arrays; and inside the kernel, timed
+    in a numba loop (no call overhead), the CDT alone (``_cdt``: BRIO, insertion, recovery,
+    classification), the CDT plus the refinement's set-up (``_prepare``), and the whole kernel."""
     import triangle
+    from numba import njit
 
-    import meshcore.domain as D
     import meshcore.tri.cdt as C
     import meshcore.tri.refine as R
+    from meshcore.mesh import CellBlock, Mesh
 
-    spent = collections.Counter()
+    @njit
+    def loop_cdt(pts, segs, holes, regions, seed, snap, dg, nx, reps):
+        s = 0
+        for _ in range(reps):
+            s += C._cdt(pts, segs, holes, regions, seed, snap, dg, nx)[5]
+        return s
 
-    def timed(mod, name):
-        f = getattr(mod, name)
+    @njit
+    def loop_prepare(pts, segs, holes, regions, seed, snap, dg, nx, reps):
+        s = 0
+        for _ in range(reps):
+            c = C._cdt(pts, segs, holes, regions, seed, snap, dg, nx)
+            s += R._prepare(c[1], c[2], c[3], c[4], c[5], c[6], c[10], c[11], c[12], pts, segs, regions, -1.0,
+                            np.int64(50_000_000))[-1]
+        return s
 
-        def w(*a, _f=f, **k):
+    @njit
+    def loop_whole(pts, segs, holes, regions, seed, snap, dg, nx, markers, b2, offk, lens2, cb, reps):
+        s = 0
+        for _ in range(reps):
+            s += R._refine_whole(pts, segs, holes, regions, seed, snap, dg, nx, markers, -1.0, np.int64(50_000_000),
+                                 b2, offk, lens2, True, cb)[0]
+        return s
+
+    def best(fn, k=400):
+        tb = math.inf
+        for _ in range(k):
             t = time.perf_counter()
-            r = _f(*a, **k)
-            spent[name] += time.perf_counter() - t
-            return r
-        setattr(mod, name, w)
+            fn()
+            tb = min(tb, time.perf_counter() - t)
+        return tb * 1e6
 
-    for name in ("_seed", "_refine_loop", "_extract", "_segment_pieces", "_angles", "_apices_and_shells",
-                 "_point_entities", "_entity_ids", "Mesh", "_resized", "RefineReport"):
-        timed(R, name)
-    for name in ("_triangulate", "_recover", "_classify", "brio_order", "_vertex_handles"):
-        timed(C, name)
-    timed(D.PlanarDomain, "validate_graph")
+    def best_loop(fn, args, reps=200, k=10):
+        fn(*args, 1)
+        return min((lambda t: (fn(*args, reps), time.perf_counter() - t)[1])(time.perf_counter()) for _ in range(k)) \
+            / reps * 1e6
+
+    q = 30.0
+    c = math.cos(math.radians(q))
+    offk = R.OFF_CENTRE * math.sqrt((1.0 + c) / (1.0 - c))
+    b2 = (1.0 / (2.0 * math.sin(math.radians(q)))) ** 2
+    lens2 = math.cos(math.radians(2 * q)) ** 2
+    cb = math.cos(math.radians(q - 1e-9))
     for name, d in domains().items():
         tri_in = {"vertices": d.points, "segments": d.segments, "holes": d.holes}
-        R.refine(d, 30, size=math.inf)
-        best_piece, total, tt = {}, float("inf"), float("inf")
+        R.refine(d, q, size=math.inf)
+        total, tt = math.inf, math.inf
         for _ in range(400):
-            spent.clear()
             t = time.perf_counter()
-            R.refine(d, 30, size=math.inf)
+            R.refine(d, q, size=math.inf)
             total = min(total, time.perf_counter() - t)
-            for k, v in spent.items():
-                best_piece[k] = min(best_piece.get(k, float("inf")), v)
             t = time.perf_counter()
             triangle.triangulate(tri_in, "pq30Q")
             tt = min(tt, time.perf_counter() - t)
-        print(f"{name}: refine {total * 1e6:.0f} us, Triangle {tt * 1e6:.0f} us ({total / tt:.2f}x)")
-        for k, v in sorted(best_piece.items(), key=lambda kv: -kv[1]):
-            print(f"  {k:22s} {v * 1e6:7.1f} us")
-        print(f"  {'(the rest: glue)':22s} {(total - sum(best_piece.values())) * 1e6:7.1f} us")
+        args = C._kernel_inputs(d, 0)
+        markers = np.ascontiguousarray(d.segment_markers, dtype=np.int32)
+        _, _, out, _ = R._refine_whole(*args, markers, -1.0, np.int64(50_000_000), b2, offk, lens2, True, cb)
+        P, T, te, attr, L, le, lr, pe = out[:8]
+        parts = {
+            "checks (_kernel_inputs)": best(lambda: C._kernel_inputs(d, 0)),
+            "one kernel call": best(lambda: R._refine_whole(*args, markers, -1.0, np.int64(50_000_000), b2, offk,
+                                                            lens2, True, cb)),
+            "Mesh from the arrays": best(lambda: Mesh(P, [CellBlock("triangle", T, te), CellBlock("line", L, le)],
+                                                      cell_data={"region": [attr, lr]}, point_entity=pe)),
+        }
+        inside = {
+            "_cdt": best_loop(loop_cdt, args),
+            "_cdt + _prepare": best_loop(loop_prepare, args),
+            "whole kernel": best_loop(loop_whole, args + (markers, b2, offk, lens2, cb)),
+        }
+        print(f"{name}: refine {total * 1e6:.0f} us, Triangle {tt * 1e6:.0f} us ({total / tt:.2f}x); "
+              f"{len(T)} triangles")
+        for k, v in parts.items():
+            print(f"  {k:26s} {v:7.1f} us")
+        print(f"  {'(the rest: report, glue)':26s} {total * 1e6 - sum(parts.values()):7.1f} us")
+        print("  inside the kernel (numba loop): " + ", ".join(f"{k} {v:.1f} us" for k, v in inside.items()))
 
 
 if __name__ == "__main__":

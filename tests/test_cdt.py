@@ -539,6 +539,40 @@ def test_domain_with_no_interior():
         cdt(PlanarDomain.from_loops([sq * 1e80]))
 
 
+def test_a_domain_edited_after_construction_is_checked_again():
+    """The kernels trust indices, so the CDT checks the graph again in one kernel pass; what is wrong is said
+    by the domain's own validate_graph, the same sentence as at construction."""
+    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    for edit, words in ((lambda d: d.segments.__setitem__((2, 1), 9), "refers to point 9"),
+                        (lambda d: d.points.__setitem__((1, 0), np.nan), "NaN or infinite"),
+                        (lambda d: d.segments.__setitem__((0, 1), 0), "zero length")):
+        d = PlanarDomain.from_loops([sq])
+        edit(d)
+        with pytest.raises(MeshError, match=words):
+            cdt(d)
+
+
+def test_brio_kernel_matches_the_python_rules():
+    """The one-kernel BRIO order uses integer forms of grid_bits and the round count: equal to the float
+    formulas for every n up to 2^20, and the same order as the steps run one by one."""
+    from meshcore.brio import (_HILBERT_DIGIT, _HILBERT_NEXT, _brio_keys, _grid_bits, _last_round, _radix_argsort,
+                               _refine_crowded_cells, _rounds_for, brio_order, grid_bits)
+
+    for n in list(range(0, 300)) + [2 ** k + j for k in range(8, 21) for j in (-1, 0, 1)]:
+        assert _grid_bits(n) == grid_bits(n), n
+        assert _last_round(n) == _rounds_for(n), n
+    rng = np.random.default_rng(3)
+    for n in (5, 64, 65, 1000, 5000):
+        xy = np.ascontiguousarray(rng.random((n, 2)) ** 3)  # crowded near a corner
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        bits, last = grid_bits(n), _rounds_for(n)
+        scale = ((1 << bits) - 1) / float((hi - lo).max())
+        keys = _brio_keys(xy, lo[0], lo[1], scale, bits, last, 7, _HILBERT_DIGIT, _HILBERT_NEXT)
+        order, skeys = _radix_argsort(keys, 2 * bits + max(last, 1).bit_length())
+        _refine_crowded_cells(xy, order, skeys, bits, last, lo[0], lo[1], scale, _HILBERT_DIGIT, _HILBERT_NEXT, 16)
+        np.testing.assert_array_equal(brio_order(xy, 7), order)
+
+
 # -- hypothesis: random simple polygons with holes ---------------------------------------------
 
 

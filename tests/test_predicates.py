@@ -383,6 +383,80 @@ def test_later_stages_directly():
         assert _sign(P._insphere_adapt(*a, *b, *c, *d, *e, np.inf)) == ref_insphere(a, b, c, d, e)
 
 
+def _incircle_value(a, b, c, d):
+    """The exact incircle determinant (a Fraction), in stage B's form over the differences to d."""
+    ax, ay, bx, by, cx, cy, dx, dy = (Fraction(v) for v in (*a, *b, *c, *d))
+    A, B, C, D, E, G = ax - dx, bx - dx, cx - dx, ay - dy, by - dy, cy - dy
+    return (A * A + D * D) * (B * G - C * E) + (B * B + E * E) * (C * D - A * G) + (C * C + G * G) * (A * E - B * D)
+
+
+def _incircle_permanent(a, b, c, d):
+    """Stage A's permanent, in the same floating-point operations."""
+    adx, bdx, cdx = a[0] - d[0], b[0] - d[0], c[0] - d[0]
+    ady, bdy, cdy = a[1] - d[1], b[1] - d[1], c[1] - d[1]
+    alift, blift, clift = adx * adx + ady * ady, bdx * bdx + bdy * bdy, cdx * cdx + cdy * cdy
+    return ((abs(bdx * cdy) + abs(cdx * bdy)) * alift + (abs(cdx * ady) + abs(adx * cdy)) * blift
+            + (abs(adx * bdy) + abs(bdx * ady)) * clift)
+
+
+def _check_second_order(a, b, c, d):
+    """incircle's second-order stage against the exact determinant: within the error its docstring derives
+    (111 u^2 of the permanent, plus the last rounding), and of the exact sign whenever it says it is certain."""
+    from meshcore import predicates as P
+
+    perm = _incircle_permanent(a, b, c, d)
+    value, certain = P._incircle_second_order(a[0], a[1], b[0], b[1], c[0], c[1], d[0], d[1], perm)
+    exact = _incircle_value(a, b, c, d)
+    u = Fraction(1, 2 ** 53)
+    assert abs(Fraction(value) - exact) <= 112 * u * u * Fraction(perm) + 2 * u * abs(Fraction(value))
+    if certain:
+        assert _sign(value) == _sign(exact)
+        assert abs(value) > P.ICCERRBOUND_S * perm
+    assert s_incircle(a, b, c, d) == _sign(exact)
+    return certain
+
+
+@st.composite
+def near_cocircular(draw):
+    """Four points on one circle as floating point makes them (cos and sin rounded, then scaled and moved), the
+    last nudged by a few ulps: what holes and gears give the CDT.  Stage A decides none of these; the
+    differences are exact near the circle's own scale and inexact where it crosses an axis or lies far out."""
+    centre = draw(st.sampled_from([(0.0, 0.0), (0.5, 0.5), (1.5, -0.5), (1e3, 1e3), (-3.5e4, 2e4)]))
+    radius = draw(st.sampled_from([1.0, 0.2, 1e-3, 37.5]))
+    pts = []
+    for _ in range(4):
+        t = draw(st.floats(0.0, 2 * np.pi))  # (tiny cosines snapped to zero: the guarantee excludes underflow)
+        pts.append((centre[0] + radius * _no_tiny(np.cos(t)), centre[1] + radius * _no_tiny(np.sin(t))))
+    d = (_nudge(pts[3][0], draw(small_int)), _nudge(pts[3][1], draw(small_int)))
+    return pts[0], pts[1], pts[2], d
+
+
+@settings(max_examples=500, deadline=None)
+@given(near_cocircular())
+def test_incircle_second_order_stage_on_near_cocircular_points(pts):
+    _check_second_order(*pts)
+
+
+def test_incircle_second_order_stage_decides_polygon_points():
+    """The points of a circle's inscribed polygon (a hole, a gear), four at a time as the CDT meets them: the
+    second-order stage decides nearly all (stage B took 2 us each, it takes about 50 ns), with the exact
+    sign; exactly cocircular ones (a zero determinant) it never claims."""
+    decided = total = 0
+    for centre, r, k in (((0.5, 0.5), 0.2, 16), ((1.5, 0.5), 0.3, 24), ((0.0, 0.0), 0.2, 20), ((0.05, 0.0), 0.25, 10)):
+        th = np.linspace(0, 2 * np.pi, k + 1)[:-1]
+        ring = [(centre[0] + r * np.cos(t), centre[1] + r * np.sin(t)) for t in th]
+        for i in range(k):
+            for j in (1, 2, 3):
+                decided += _check_second_order(ring[i], ring[(i + j) % k], ring[(i + j + 1) % k],
+                                               ring[(i + j + 3) % k])
+                total += 1
+    assert decided >= 0.95 * total
+    for a, b, c, d in (((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)), ((0, 0), (2, 0), (2, 2), (0, 2)),
+                       ((0.1, 0.1), (0.3, 0.1), (0.3, 0.3), (0.1, 0.3))):
+        if _incircle_value(a, b, c, d) == 0:
+            assert not _check_second_order(a, b, c, d)
+
+
 @st.composite
 def near_cospherical(draw):
     """Five points on one sphere as floating point makes them (unit vectors rounded, then scaled and moved),

@@ -545,3 +545,72 @@ def test_conforming_on_hard_domains(name):
 def test_conforming_needs_splits():
     with pytest.raises(MeshError, match="split_boundary"):
         refine(PlanarDomain.from_loops(GEAR), 20.0, conforming=True, split_boundary=False)
+
+
+# -- one kernel or rounds: the same mesh ------------------------------------------------------------
+
+
+def _same_result(a, b):
+    (ma, ra), (mb, rb) = a, b
+    np.testing.assert_array_equal(ma.points, mb.points)
+    for x, y in zip(ma.cells, mb.cells):
+        assert x.type == y.type
+        np.testing.assert_array_equal(x.data, y.data)
+        np.testing.assert_array_equal(x.entity, y.entity)
+    np.testing.assert_array_equal(ma.point_entity, mb.point_entity)
+    for x, y in zip(ma.cell_data["region"], mb.cell_data["region"]):
+        np.testing.assert_array_equal(x, y)
+    for f in ("input_points", "added_points", "rejected", "min_angle"):
+        assert getattr(ra, f) == getattr(rb, f), f
+    for f in ("small_angle_vertices", "below_bound", "over_area"):
+        np.testing.assert_array_equal(getattr(ra, f), getattr(rb, f))
+    wa = {k: v for k, v in ra.work.items() if k != "kernel_calls"}
+    assert wa == {k: v for k, v in rb.work.items() if k != "kernel_calls"}
+
+
+def _two_regions():
+    pts = np.array([(0, 0), (2, 0), (2, 1), (0, 1), (1, 0), (1, 1)], float)
+    segs = np.array([(0, 4), (4, 1), (1, 2), (2, 5), (5, 3), (3, 0), (4, 5)])
+    return PlanarDomain(points=pts, segments=segs, regions=np.array([(0.5, 0.5, 3.5, 0.01), (1.5, 0.5, 7, 0)]))
+
+
+@pytest.mark.parametrize(("name", "q", "kw"), [
+    ("square-holes", 30.0, {}), ("square-holes", 33.0, {"max_area": 1e-3}), ("gear", 30.0, {}),
+    ("lake", 30.0, {}), ("lake", 25.0, {"split_boundary": False}), ("regions", 28.0, {}),
+    ("regions", 28.0, {"max_area": 0.05})])
+def test_one_kernel_and_rounds_make_the_same_mesh(name, q, kw):
+    """Without a size field and with no one to report progress to, ``refine`` runs its kernels in one call
+    (``_refine_whole``); with a Progress it runs them from Python, pausing to report.  Same kernels, same
+    order: the same mesh and report, to the last bit."""
+    from meshcore.progress import Progress
+
+    d = _two_regions() if name == "regions" else PlanarDomain.from_loops(
+        {"square-holes": SQUARE_HOLES, "gear": GEAR, "lake": lake()}[name])
+    whole = refine(d, q, size=math.inf, **kw)
+    rounds = refine(d, q, size=math.inf, progress=Progress(), **kw)
+    _same_result(whole, rounds)
+    check_refined(d, whole[0], min_angle=q if kw.get("split_boundary", True) else None,
+                  max_area=kw.get("max_area"))
+
+
+def test_one_kernel_run_grows_its_arrays():
+    """Quality only, no area bound to size the arrays from: the one-call run stops for room inside and goes on,
+    with the mesh of the rounds path (which grows them from Python)."""
+    from meshcore.progress import Progress
+
+    d = PlanarDomain.from_loops(SQUARE_HOLES)
+    mesh, rep = refine(d, 33.0, size=math.inf)
+    assert rep.work["kernel_calls"] > 1  # it stopped for room and resumed
+    _same_result((mesh, rep), refine(d, 33.0, size=math.inf, progress=Progress()))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 1.0, -2.0, 3.5, 7.25, 2.0 ** 31, -1e-3, 1e300]), min_size=0, max_size=12))
+def test_entity_ids_kernel_matches_assemble(values):
+    """The kernel's region entity ids are ``tri.assemble.entity_ids``'s (whole attributes as they are, else
+    ranks among the distinct values)."""
+    from meshcore.tri.assemble import entity_ids
+    from meshcore.tri.refine import _entity_ids
+
+    attr = np.array(values, dtype=np.float64)
+    np.testing.assert_array_equal(_entity_ids(attr), entity_ids(attr))
