@@ -26,11 +26,18 @@ Robust Geometric Predicates", 1997):
   ``grow`` / ``scale`` / ``fast_expansion_sum``); its largest component carries
   the exact sign.
 
-orient2d runs A-B-C-D as Shewchuk's; incircle runs A-B-C-D with one addition
-before B: when the differences are exact and no operation of stage A rounded
-(checked with the same error-free transforms; integer grids, where every
-square is cocircular), stage A's value is exact and returned; orient3d runs
-A-B-D and insphere A-D (their later stages are rare and only cost time).
+orient2d runs A-B-C-D as Shewchuk's; incircle runs A-B-C-D with two additions
+before B.  First a second-order stage: the determinant to second order in the
+rounding unit u (the leading products exact, their rounding errors and the
+differences' tails to first order, in floating point), whose error is at most
+111 u^2 times stage A's permanent, so a value beyond 128 u^2 of it has the
+exact sign.  That decides near-cocircular points that are not exactly
+cocircular (a hole's or a gear's points, as cos and sin round them) in about
+50 ns, where stage B took 2 us.  Then, when the differences are exact and no
+operation of stage A rounded (checked with the same error-free transforms;
+integer grids, where every square is cocircular), stage A's value is exact
+and returned.  orient3d runs A-B-D and insphere A-D (their later stages are
+rare and only cost time).
 
 The kernels are numba functions over float64 scalars, compiled without fastmath
 (reassociation or fused multiply-add would break the error-free transforms)
