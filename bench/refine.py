@@ -262,18 +262,14 @@ def profile_small():
                                  b2, offk, lens2, True, cb)[0]
         return s
 
-    def best(fn, k=400):
+    def best_loop(fn, args, reps=200, k=10):
+        fn(*args, 1)
         tb = math.inf
         for _ in range(k):
             t = time.perf_counter()
-            fn()
+            fn(*args, reps)
             tb = min(tb, time.perf_counter() - t)
-        return tb * 1e6
-
-    def best_loop(fn, args, reps=200, k=10):
-        fn(*args, 1)
-        return min((lambda t: (fn(*args, reps), time.perf_counter() - t)[1])(time.perf_counter()) for _ in range(k)) \
-            / reps * 1e6
+        return tb / reps * 1e6
 
     q = 30.0
     c = math.cos(math.radians(q))
@@ -284,25 +280,27 @@ def profile_small():
     for name, d in domains().items():
         tri_in = {"vertices": d.points, "segments": d.segments, "holes": d.holes}
         R.refine(d, q, size=math.inf)
-        total, tt = math.inf, math.inf
-        for _ in range(400):
-            t = time.perf_counter()
-            R.refine(d, q, size=math.inf)
-            total = min(total, time.perf_counter() - t)
-            t = time.perf_counter()
-            triangle.triangulate(tri_in, "pq30Q")
-            tt = min(tt, time.perf_counter() - t)
         args = C._kernel_inputs(d, 0)
         markers = np.ascontiguousarray(d.segment_markers, dtype=np.int32)
         _, _, out, _ = R._refine_whole(*args, markers, -1.0, np.int64(50_000_000), b2, offk, lens2, True, cb)
         P, T, te, attr, L, le, lr, pe = out[:8]
-        parts = {
-            "checks (_kernel_inputs)": best(lambda: C._kernel_inputs(d, 0)),
-            "one kernel call": best(lambda: R._refine_whole(*args, markers, -1.0, np.int64(50_000_000), b2, offk,
-                                                            lens2, True, cb)),
-            "Mesh from the arrays": best(lambda: Mesh(P, [CellBlock("triangle", T, te), CellBlock("line", L, le)],
-                                                      cell_data={"region": [attr, lr]}, point_entity=pe)),
+        steps = {  # timed in turn in every one of the 400 rounds, so that a load on the machine hits all alike
+            "refine": lambda: R.refine(d, q, size=math.inf),
+            "Triangle": lambda: triangle.triangulate(tri_in, "pq30Q"),
+            "checks (_kernel_inputs)": lambda: C._kernel_inputs(d, 0),
+            "one kernel call": lambda: R._refine_whole(*args, markers, -1.0, np.int64(50_000_000), b2, offk, lens2,
+                                                       True, cb),
+            "Mesh from the arrays": lambda: Mesh(P, [CellBlock("triangle", T, te), CellBlock("line", L, le)],
+                                                 cell_data={"region": [attr, lr]}, point_entity=pe),
         }
+        best = dict.fromkeys(steps, math.inf)
+        for _ in range(400):
+            for k, fn in steps.items():
+                t = time.perf_counter()
+                fn()
+                best[k] = min(best[k], time.perf_counter() - t)
+        total, tt = best.pop("refine"), best.pop("Triangle")
+        parts = {k: v * 1e6 for k, v in best.items()}
         inside = {
             "_cdt": best_loop(loop_cdt, args),
             "_cdt + _prepare": best_loop(loop_prepare, args),
