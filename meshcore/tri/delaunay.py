@@ -113,7 +113,21 @@ def _legalize(xy, tri, half, stack, top):
     while top > 0:
         top -= 1
         a = stack[top]
-        if not _should_flip(xy, tri, half, a):
+        # _should_flip, written out: a helper that calls a predicate pays reference counts on its arrays
+        b = half[a]
+        p = tri[_prv(a)]
+        v1 = tri[a]
+        v2 = tri[_nxt(a)]
+        d = tri[_prv(b)]
+        if d < 0:  # a is a hull edge; p is inside the hull
+            flip = False
+        elif v1 < 0:  # far triangle (d, v2, ghost): hull edge d -> v2
+            flip = orient2d(xy[d, 0], xy[d, 1], xy[v2, 0], xy[v2, 1], xy[p, 0], xy[p, 1]) > 0.0
+        elif v2 < 0:  # far triangle (v1, d, ghost): hull edge v1 -> d
+            flip = orient2d(xy[v1, 0], xy[v1, 1], xy[d, 0], xy[d, 1], xy[p, 0], xy[p, 1]) > 0.0
+        else:
+            flip = incircle(xy[v2, 0], xy[v2, 1], xy[v1, 0], xy[v1, 1], xy[d, 0], xy[d, 1], xy[p, 0], xy[p, 1]) > 0.0
+        if not flip:
             last = a // 3
             continue
         # quad v1 -> d -> v2 -> p; the diagonal v1-v2 becomes p-d
