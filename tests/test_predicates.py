@@ -266,7 +266,8 @@ def near_degenerate_2d(draw):
         s = ((c[0] - mx) * ux + (c[1] - my) * uy) / n2
         d = (c[0] - 2 * s * ux, c[1] - 2 * s * uy)
     d = (_nudge(d[0], draw(small_int)), _nudge(d[1], draw(small_int)))
-    return a, b, c, d
+    # a subnormal t (st.floats draws them) puts d in the underflow range, which the guarantee excludes
+    return a, b, c, (_no_tiny(d[0]), _no_tiny(d[1]))
 
 
 @settings(max_examples=300, deadline=None)

@@ -71,7 +71,11 @@ arrays (times 4; an area bound sizes them up front) and calls it again.
 
 Speed (see docs/refine.md): O(1) work per inserted point (about 1 walk step,
 3 cavity triangles, 2 flips, 6 heap pushes); numba's reference counting is
-kept out of the hot loop (see ``_hold``).
+kept out of the hot loop (see ``_hold``).  Without a size field, without
+conforming Delaunay and with no ``progress`` to tell, the whole run (CDT,
+set-up, refinement, extraction) is one kernel call, ``_refine_whole``: a
+mesh of a hundred or two triangles takes 0.7-1.4 times Triangle's time, where
+the Python between the kernels made it 2.4-3.8 times.
 """
 
 from __future__ import annotations
