@@ -63,3 +63,30 @@ def test_a_segment_inside_a_hole_gets_no_line():
     chord = PlanarDomain(d.points, np.array(ring + [(4, 6)]), holes=d.holes)  # the hole's diagonal
     m2 = assemble(chord, m.points, m.cells_of("triangle"))
     assert len(m2.cells_of("line")) == len(ring)
+
+
+def test_edge_links_match_a_dictionary_of_edges():
+    # assemble's adjacency kernel against the plain definition: the triangle across each edge, whether the
+    # edge is a segment, whether each segment is an edge (a segment between two non-adjacent nodes is not)
+    from meshcore.tri.assemble import _edge_links
+
+    mesh, _ = cdt_full(two_regions_with_hole())
+    T = mesh.cells_of("triangle").astype(np.int64)
+    n = mesh.n_points
+    rng = np.random.default_rng(3)
+    seg = np.vstack([mesh.cells_of("line"), rng.integers(0, n, (20, 2))])
+    seg = seg[seg[:, 0] != seg[:, 1]].astype(np.int64)
+    nbr, blocked, found = _edge_links(T, seg, np.int64(n))
+    owners = {}
+    for e in range(3 * len(T)):
+        a, b = T[e // 3, e % 3], T[e // 3, (e % 3 + 1) % 3]
+        owners.setdefault((min(a, b), max(a, b)), []).append(e)
+    segset = {(min(a, b), max(a, b)) for a, b in seg}
+    for key, es in owners.items():
+        assert len(es) <= 2
+        for e in es:
+            other = [f // 3 for f in es if f != e]
+            assert nbr[e] == (other[0] if other else -1)
+            assert blocked[e] == (key in segset)
+    assert list(found) == [(min(a, b), max(a, b)) in owners for a, b in seg]
+    assert found[:len(mesh.cells_of("line"))].all() and not found.all()

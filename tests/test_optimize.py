@@ -357,6 +357,36 @@ def test_polish_moves_only_the_nodes_of_bad_triangles_and_never_lowers_the_worst
     assert not np.any(moved & ~may_move)
     assert worst(out, "shape_ratio")[0] >= worst(m, "shape_ratio")[0]
 
+@given(nx=st.integers(3, 8), ny=st.integers(3, 8), jitter=st.floats(0.0, 0.4), seed=st.integers(0, 2 ** 16),
+       classified=st.booleans(), share=st.floats(0.05, 1.0))
+@FAST
+def test_polish_planar_path_moves_nodes_as_the_submesh_path(nx, ny, jitter, seed, classified, share):
+    # polish's planar path (no sliding) builds the stars' arrays from the whole mesh in one kernel; it must
+    # give, bit for bit, what optimize on the submesh of the stars gives (boundary, classified and corner
+    # nodes fixed by the same rules, the same node order, floor and orientation)
+    m = tri_grid(nx, ny, jitter, seed)
+    if classified:
+        m = classify_square(m)
+    assume(planar_valid_input(m))
+    free = np.random.default_rng(seed).random(m.n_points) < share
+    T = m.cells_of("triangle")
+    a = smooth._polish_planar(m, T, free, 3, "shape_ratio")
+    b = smooth._polish_submesh(m, T, free, 3, "shape_ratio", False)
+    assert np.array_equal(a.points, b.points)
+    moved = np.any(a.points != m.points, axis=1)
+    assert not np.any(moved & ~free)
+
+
+def test_polish_planar_path_is_not_comparing_still_meshes():
+    # the comparison above means something only if the paths move nodes: on a jittered grid they do
+    m = classify_square(tri_grid(6, 6, 0.3, 7))
+    free = np.ones(m.n_points, dtype=bool)
+    T = m.cells_of("triangle")
+    a = smooth._polish_planar(m, T, free, 3, "shape_ratio")
+    assert np.count_nonzero(np.any(a.points != m.points, axis=1)) >= 5
+    assert np.array_equal(a.points, smooth._polish_submesh(m, T, free, 3, "shape_ratio", False).points)
+
+
 def test_optimize_finds_the_best_position_of_a_lone_node():
     m = star_mesh()
     out = smooth.optimize(m, sweeps=1)

@@ -49,7 +49,7 @@ from numba import njit
 from ..errors import MeshError
 from ..mesh import Mesh
 from ..predicates import orient2d
-from . import FEATURE_ANGLE, FIXED, SLIDING, floor_quality, metric_code, prepare, with_points
+from . import FEATURE_ANGLE, FIXED, FREE, MARGIN, SLIDING, floor_quality, metric_code, prepare, with_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -497,6 +497,98 @@ def _smallest_angle_cos(P, T):
     return out
 
 
+@njit(**_JIT)
+def _planar_stars(P, E, pe, free, hard, metric):
+    """``prepare``'s arrays for the stars of the ``free`` nodes of a planar triangle mesh, as ``optimize`` on
+    the submesh of those stars would make them: (kind, nptr, nel, aptr, adj, refn, floor).
+
+    A free node stays FREE only off the model's vertices and edges (``pe`` dim 0 or 1), when not ``hard``
+    (nodes of line and vertex cells), and when every edge at it has one triangle on each side, running opposite ways (no boundary, non-manifold or misoriented edge);
+    every other node is FIXED.  ``nel`` lists each node's triangles in ascending order; ``adj`` a FREE node's
+    neighbours, those above it then those below, each ascending (the submesh's order, so the sweeps add
+    the same numbers in the same order); ``refn`` the stars' majority orientation; ``floor`` their worst
+    quality plus MARGIN.  Linear in the mesh, one pass each."""
+    n, m = P.shape[0], E.shape[0]
+    nptr = np.zeros(n + 1, dtype=np.int64)
+    for t in range(m):
+        for k in range(3):
+            nptr[E[t, k] + 1] += 1
+    for v in range(n):
+        nptr[v + 1] += nptr[v]
+    fill = nptr[:n].copy()
+    nel = np.empty(3 * m, dtype=np.int64)
+    star = np.zeros(m, dtype=np.bool_)
+    pos = neg = 0
+    for t in range(m):
+        for k in range(3):
+            v = E[t, k]
+            nel[fill[v]] = t
+            fill[v] += 1
+            if free[v]:
+                star[t] = True
+        if star[t]:
+            a, b, c = E[t, 0], E[t, 1], E[t, 2]
+            z = (P[b, 0] - P[a, 0]) * (P[c, 1] - P[a, 1]) - (P[b, 1] - P[a, 1]) * (P[c, 0] - P[a, 0])
+            if z > 0.0:
+                pos += 1
+            elif z < 0.0:
+                neg += 1
+    sign = 1.0 if pos >= neg else -1.0
+    refn = np.zeros((m, 3))
+    for t in range(m):
+        refn[t, 2] = sign
+    kind = np.full(n, FIXED, dtype=np.int8)
+    aptr = np.zeros(n + 1, dtype=np.int64)
+    maxdeg = 0
+    for v in range(n):
+        maxdeg = max(maxdeg, nptr[v + 1] - nptr[v])
+    outs = np.empty(maxdeg, dtype=np.int64)
+    ins = np.empty(maxdeg, dtype=np.int64)
+    nb = np.empty(maxdeg + 1, dtype=np.int64)
+    adj = np.empty(2 * 3 * m + 1, dtype=np.int64)
+    na = 0
+    for v in range(n):
+        aptr[v] = na
+        if not free[v] or hard[v] or pe[v, 0] == 0 or pe[v, 0] == 1:
+            continue
+        deg = nptr[v + 1] - nptr[v]
+        for j in range(deg):
+            t = nel[nptr[v] + j]
+            k = 0 if E[t, 0] == v else (1 if E[t, 1] == v else 2)
+            outs[j] = E[t, (k + 1) % 3]
+            ins[j] = E[t, (k + 2) % 3]
+        ok = deg > 0
+        for j in range(deg):  # each neighbour once as an out-edge and once as an in-edge: an inner edge
+            co = ci = 0
+            for i in range(deg):
+                co += outs[i] == outs[j]
+                ci += ins[i] == outs[j]
+            ok = ok and co == 1 and ci == 1
+        if not ok:
+            continue
+        kind[v] = FREE
+        # the neighbours (each is some triangle's out-neighbour exactly once), above v first, each part ascending
+        k = 0
+        for j in range(deg):
+            nb[k] = outs[j]
+            k += 1
+        nb[:k].sort()
+        for j in range(k):
+            if nb[j] > v:
+                adj[na] = nb[j]
+                na += 1
+        for j in range(k):
+            if nb[j] < v:
+                adj[na] = nb[j]
+                na += 1
+    aptr[n] = na
+    floor = np.inf
+    for t in range(m):
+        if star[t]:
+            floor = min(floor, element_quality(P, E, t, refn, metric))
+    return kind, nptr, nel, aptr, adj[:na].copy(), refn, floor + MARGIN
+
+
 # -- the Python layer ---------------------------------------------------------------------------------
 
 
@@ -549,8 +641,6 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
     in ``optimize``; corners stay.  The guarantee is ``optimize``'s: no triangle inverts and no star's worst
     quality drops, so the mesh's worst quality never drops; the mean moves by about 1e-5.
     """
-    from ..mesh import CellBlock
-
     if any(b.dim == 2 and b.type != "triangle" for b in mesh.cells):
         raise MeshError("polish takes triangle meshes; use optimize for quads.")
     T = mesh.cells_of("triangle")
@@ -566,6 +656,41 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
     free &= ~_node_mask(fixed, mesh.n_points)
     if not free.any():
         return mesh
+    if not slide and bool(np.all(mesh.points[:, 2] == mesh.points[0, 2])):
+        return _polish_planar(mesh, T, free, sweeps, metric)
+    return _polish_submesh(mesh, T, free, sweeps, metric, slide)
+
+
+def _polish_planar(mesh, T, free, sweeps, metric):
+    """``_polish_submesh`` for a planar mesh with nothing sliding, at a fraction of its fixed cost (what a small
+    mesh's polish is made of): the stars' arrays come straight from the whole mesh in one kernel
+    (``_planar_stars``), and the sweeps are the same, node for node.  Nodes of line and vertex cells stay."""
+    sweeps = int(sweeps)
+    if sweeps < 0:
+        raise MeshError(f"sweeps must be a whole number >= 0, not {sweeps}.")
+    P = mesh.points
+    if not np.isfinite(P).all():
+        raise MeshError("The mesh has NaN or infinite coordinates.")
+    code = metric_code(metric)
+    hard = np.zeros(mesh.n_points, dtype=bool)
+    for b in mesh.cells:
+        if b.type in ("line", "vertex"):
+            hard[b.data.ravel()] = True
+    E = np.full((len(T), 4), -1, dtype=np.int64)
+    E[:, :3] = T
+    kind, nptr, nel, aptr, adj, refn, floor = _planar_stars(P, E, mesh.point_entity, free, hard, code)
+    Q = P.copy()
+    if sweeps and (kind == FREE).any():
+        _smooth(Q, E, nptr, nel, aptr, adj, kind, np.full((len(P), 2), -1, dtype=np.int64), refn, True, ASCENT,
+                sweeps, 1.0, True, code, float(floor))
+    return with_points(mesh, Q)
+
+
+def _polish_submesh(mesh, T, free, sweeps, metric, slide):
+    """``optimize`` on the submesh of the ``free`` nodes' stars, its other nodes fixed; the model edges
+    through the stars go with it, so that boundary nodes slide and corners stay."""
+    from ..mesh import CellBlock
+
     star = free[T].any(axis=1)
     nodes, local = np.unique(T[star], return_inverse=True)
     inside = np.zeros(mesh.n_points, dtype=bool)
@@ -573,7 +698,7 @@ def polish(mesh: Mesh, below: float = 46.0, sweeps: int = 3, metric: str = "shap
     renum = np.full(mesh.n_points, -1, dtype=np.int64)
     renum[nodes] = np.arange(len(nodes))
     blocks = [CellBlock("triangle", local.reshape(-1, 3))]
-    for b in mesh.cells:  # the model edges through the stars, so that boundary nodes slide and corners stay
+    for b in mesh.cells:
         if b.type == "line":
             keep = inside[b.data].all(axis=1)
             blocks.append(CellBlock("line", renum[b.data[keep]], None if b.entity is None else b.entity[keep]))

@@ -88,9 +88,57 @@ def _flood(nbr, blocked, start, label, value):
                 top += 1
 
 
-def _edge_keys(a, b, n):
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    return lo * np.int64(n) + hi
+@njit(cache=True, nogil=True)
+def _edge_links(T, seg, n):
+    """(nbr, blocked, found): for each edge e = 3 t + k (corner k to k + 1) the triangle across it (-1 on
+    the border), whether it lies on a segment, and for each segment whether it is an edge at all.
+
+    Edges are matched by their undirected key lo n + hi in an open-addressing table that keeps the latest
+    edge of each key: each edge is linked with the one before it of the same key, in edge order (two for an
+    inner edge; a chain if more than two triangles share one).  Linear in the mesh."""
+    m = T.shape[0]
+    size = 16
+    while size < 2 * (3 * m + seg.shape[0]):
+        size *= 2
+    mask = size - 1
+    keys = np.full(size, -1, dtype=np.int64)
+    last = np.empty(size, dtype=np.int64)
+    nbr = np.full(3 * m, -1, dtype=np.int64)
+    for e in range(3 * m):
+        a, b = T[e // 3, e % 3], T[e // 3, (e % 3 + 1) % 3]
+        key = min(a, b) * n + max(a, b)
+        i = (key * 0x9E3779B1) & mask
+        while keys[i] != -1 and keys[i] != key:
+            i = (i + 1) & mask
+        if keys[i] == key:
+            f = last[i]
+            nbr[f] = e // 3
+            nbr[e] = f // 3
+        keys[i] = key
+        last[i] = e
+    found = np.zeros(seg.shape[0], dtype=np.bool_)
+    skeys = np.full(size, -1, dtype=np.int64)
+    for s in range(seg.shape[0]):
+        a, b = seg[s, 0], seg[s, 1]
+        key = min(a, b) * n + max(a, b)
+        i = (key * 0x9E3779B1) & mask
+        while keys[i] != -1 and keys[i] != key:
+            i = (i + 1) & mask
+        found[s] = keys[i] == key
+        if found[s]:
+            i = (key * 0x9E3779B1) & mask
+            while skeys[i] != -1 and skeys[i] != key:
+                i = (i + 1) & mask
+            skeys[i] = key
+    blocked = np.zeros(3 * m, dtype=np.bool_)
+    for e in range(3 * m):
+        a, b = T[e // 3, e % 3], T[e // 3, (e % 3 + 1) % 3]
+        key = min(a, b) * n + max(a, b)
+        i = (key * 0x9E3779B1) & mask
+        while skeys[i] != -1 and skeys[i] != key:
+            i = (i + 1) & mask
+        blocked[e] = skeys[i] == key
+    return nbr, blocked, found
 
 
 def _locate(P, T, x, y):
@@ -114,28 +162,15 @@ def assemble(domain: PlanarDomain, points, triangles) -> Mesh:
     n = len(P)
     if len(T) == 0:
         raise MeshError("The method produced no triangle.")
-    # triangle adjacency through shared edges: e = 3 t + k is the edge from corner k to corner k + 1
-    a = T.ravel()
-    b = T[:, [1, 2, 0]].ravel()
-    key = _edge_keys(a, b, n)
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    same = np.flatnonzero(ks[1:] == ks[:-1])
-    nbr = np.full(3 * len(T), -1, dtype=np.int64)
-    nbr[order[same]] = order[same + 1] // 3
-    nbr[order[same + 1]] = order[same] // 3
-    seg = domain.segments
-    skey = _edge_keys(seg[:, 0], seg[:, 1], n)
-    pos = np.searchsorted(ks, skey)
-    found = (pos < len(ks)) & (ks[np.minimum(pos, len(ks) - 1)] == skey)
+    seg = np.ascontiguousarray(domain.segments, dtype=np.int64)
+    nbr, blocked, found = _edge_links(T, seg, np.int64(n))
     for i in np.flatnonzero(~found):
         # a segment in a hole or outside has no triangle at its midpoint and no line; one inside is an error
         mx, my = P[seg[i]].mean(axis=0)
         if _locate(P, T, mx, my) >= 0:
             raise MeshError(f"Internal error: segment {i} ({seg[i, 0]}-{seg[i, 1]}) is not an edge of the mesh; "
                             "please report the domain that caused it.")
-    seg, markers, skey = seg[found], domain.segment_markers[found], skey[found]
-    blocked = np.isin(key, skey)
+    seg, markers = seg[found], domain.segment_markers[found]
 
     regions = np.asarray(domain.regions, dtype=np.float64).reshape(-1, 4)
     label = np.full(len(T), -1, dtype=np.int64)
