@@ -1205,6 +1205,8 @@ def estimate_elements(field, bounds, samples=None) -> float:
     k = int(live.sum())
     if k < 2:
         return 0.0
+    if isinstance(field, Uniform):  # the integral is exact: the box's measure over one element's
+        return float(_ELEMENTS_PER_CELL[k] * float(np.prod(span[live])) * field.h ** -float(k))
     m = samples or (64 if k == 2 else 24)
     axes = [lo[a] + span[a] * (np.arange(m) + 0.5) / m if live[a] else np.array([lo[a]]) for a in range(d)]
     grid = np.meshgrid(*axes, indexing="ij")

@@ -582,6 +582,10 @@ def test_estimate_elements():
     assert sz.estimate_elements(sz.Uniform(0.1), ([0, 0, 0], [1, 1, 1])) == pytest.approx(6 * math.sqrt(2) / 1e-3)
     assert sz.estimate_elements(sz.Uniform(0.1), ([0, 0, 0], [1, 1, 0])) == pytest.approx(4 / math.sqrt(3) / 0.01)
     assert sz.estimate_elements(sz.Uniform(0.1), ([0, 0], [1, 0])) == 0.0
+    # a uniform field is integrated in closed form; the sampled integral of the same constant agrees
+    for box in (([0, 0], [1, 2]), ([0, 0, 0], [1, 1, 1]), ([0, 0, 0], [1, 1, 0]), ([-3, 1], [2, 1.5])):
+        assert sz.estimate_elements(sz.Uniform(0.07), box) == pytest.approx(
+            sz.estimate_elements(sz.Callable(lambda p: np.full(len(p), 0.07)), box), rel=1e-12)
 
 
 def test_three_dimensional_sizes():

@@ -736,7 +736,8 @@ def _nxt(e):
 
 
 def _initial_front(dom: PlanarDomain):
-    """(front edges (m, 2) oriented with the domain on their left, free interior points (n,) bool).
+    """(front edges (m, 2) oriented with the domain on their left, free interior points (n,) bool, the
+    segments that border the domain (k,) bool: those with a front edge).
 
     From the constrained Delaunay triangulation of the discretised domain: each segment half-edge whose
     triangle is kept is a front edge.  Crossing segments, segments through vertices and coincident points are
@@ -761,7 +762,9 @@ def _initial_front(dom: PlanarDomain):
     used[order[T.reshape(-1, 3)[c.alive].ravel()]] = True
     on_seg = np.zeros(n, dtype=bool)
     on_seg[dom.segments.ravel()] = True
-    return front, used & ~on_seg
+    kept = np.zeros(len(dom.segments), dtype=bool)
+    kept[c.cons[slots] - 1] = True  # cons: the segment's index + 1
+    return front, used & ~on_seg, kept
 
 
 def _pocket_triangles(xy, edges):
@@ -898,10 +901,11 @@ def aft_arrays(dom: PlanarDomain, field_, budget=None, progress=None):
     return points, tris, front, stats
 
 
-def _front_mesh(dom: PlanarDomain, field_, budget, progress):
+def _front_mesh(dom: PlanarDomain, field_, budget, progress, initial=None):
     """``aft_arrays``' results and (half, vh), the triangles' half-edge twins and a half-edge out of each point
-    from the kernel (None when the fallback closed pockets: their triangles have none)."""
-    front, free = _initial_front(dom)
+    from the kernel (None when the fallback closed pockets: their triangles have none).  ``initial``: what
+    ``_initial_front(dom)`` gives, if the caller has it."""
+    front, free, _ = _initial_front(dom) if initial is None else initial
     if len(front) == 0:
         raise MeshError("No segment borders the domain's interior, so there is nothing to mesh.")
     P = dom.points
@@ -961,14 +965,12 @@ def _front_mesh(dom: PlanarDomain, field_, budget, progress):
     return points, tris, front, stats, halves
 
 
-def _meshed_part(dom: PlanarDomain, front) -> PlanarDomain:
-    """``dom`` without the segments no triangle borders (in holes or outside), as ``assemble`` wants it."""
-    n = len(dom.points)
-    S = dom.segments
-    key = np.minimum(S[:, 0], S[:, 1]) * n + np.maximum(S[:, 0], S[:, 1])
-    keep = np.isin(key, np.minimum(front[:, 0], front[:, 1]) * n + np.maximum(front[:, 0], front[:, 1]))
+def _meshed_part(dom: PlanarDomain, keep) -> PlanarDomain:
+    """``dom`` without the segments no triangle borders (in holes or outside; ``keep`` marks the others), as
+    ``assemble`` wants it."""
     if keep.all():
         return dom
+    S = dom.segments
     return PlanarDomain(dom.points, S[keep], dom.segment_markers[keep], dom.holes, dom.regions, dom.point_markers)
 
 
@@ -1015,13 +1017,14 @@ def aft(domain: PlanarDomain, size=None, min_angle=None, max_area=None, keep_bou
     dom = domain if keep_boundary else discretise(domain, field_)
     t1 = time.perf_counter()
     progress.update("front", 0.05)
-    points, tris, front, st, halves = _front_mesh(dom, field_, budget, progress)
+    initial = _initial_front(dom)
+    points, tris, front, st, halves = _front_mesh(dom, field_, budget, progress, initial)
     t2 = time.perf_counter()
     if smooth:
         progress.update("smooth", 0.6)
         points = _improve(points, tris, len(dom.points), halves)
     progress.update("assemble", 0.8)
-    mesh = assemble(_meshed_part(dom, front), points, tris)
+    mesh = assemble(_meshed_part(dom, initial[2]), points, tris)
     if smooth:  # where fronts met: max-min smoothing of the worst triangles' stars (optimize.polish)
         progress.update("polish", 0.9)
         from ..optimize import polish

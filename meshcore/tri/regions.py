@@ -109,6 +109,9 @@ def triangle_bounds(mesh: Mesh, domain: PlanarDomain, max_area=None) -> np.ndarr
 
 def area_excess(mesh: Mesh, domain: PlanarDomain, max_area=None) -> np.ndarray:
     """Indices of the triangles whose area exceeds their bound (``triangle_bounds``)."""
+    regions = np.asarray(domain.regions, dtype=np.float64).reshape(-1, 4)
+    if max_area is None and not (regions[:, 3] > 0).any():
+        return np.zeros(0, dtype=np.int64)  # no bound anywhere
     T = mesh.cells_of("triangle")
     P = mesh.points[:, :2]
     a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
