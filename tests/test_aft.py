@@ -357,3 +357,36 @@ def test_a_crowded_neighbourhood_grows_the_kernels_buffers():
     check_planar_mesh(d, mesh, [sq])
     node = {tuple(p) for p in mesh.points[:, :2]}
     assert all(tuple(p) in node for p in free)
+
+
+def _front_domains():
+    """Domains whose fronts differ in kind: holes, an internal segment, a crack and a free point, segments and
+    points in a hole, and random stars with holes."""
+    yield PlanarDomain.from_loops([np.array([[0, 0], [2, 0], [2, 1], [0, 1]], float), circle((0.5, 0.5), 0.2, 16),
+                                   circle((1.5, 0.5), 0.3, 24)]), 0.05
+    P = np.array([[0, 0], [0.6, 0], [1, 0], [1, 1], [0.6, 1], [0, 1]], float)
+    yield PlanarDomain(P, np.array([[0, 1], [1, 2], [2, 3], [3, 4], [4, 5], [5, 0], [1, 4]]),
+                       regions=[[0.3, 0.5, 1.0], [0.8, 0.5, 2.0]]), 0.07
+    P = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.0], [0.5, 0.4], [0.25, 0.75]], float)
+    yield PlanarDomain(P, np.array([[0, 4], [4, 1], [1, 2], [2, 3], [3, 0], [4, 5]])), 0.1
+    P = np.array([[0, 0], [3, 0], [3, 3], [0, 3], [1, 1], [2, 1], [2, 2], [1, 2], [1.2, 1.5], [1.8, 1.5], [1.5, 1.2]])
+    yield PlanarDomain(P, np.array([[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4], [8, 9]]),
+                       holes=[[1.5, 1.7]]), 0.3
+    for seed in range(4):
+        outer, holes = star_polygon_with_holes(np.random.default_rng(seed), 20, 2)
+        yield PlanarDomain.from_loops([outer] + holes), 0.08
+
+
+def test_the_front_from_the_coarse_domain_is_the_discretised_domains_front():
+    # aft orients the front by the CDT of the domain as given and hands each edge's orientation to its
+    # segment's pieces; that must be exactly the front the CDT of the discretised domain gives
+    from meshcore.tri.aft import _discretised_front, _initial_front
+
+    for d, h in _front_domains():
+        dom, parent = discretise(d, default_size(d.points, d.segments, h), parents=True)
+        assert len(dom.segments) > len(d.segments)
+        want = _initial_front(dom)
+        got = _discretised_front(d, dom, parent)
+        assert sorted(map(tuple, got[0].tolist())) == sorted(map(tuple, want[0].tolist()))
+        assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2])
+        assert (np.sort(dom.segments[got[3]], axis=1) == np.sort(got[0], axis=1)).all()  # each edge's piece

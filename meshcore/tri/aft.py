@@ -737,7 +737,7 @@ def _nxt(e):
 
 def _initial_front(dom: PlanarDomain):
     """(front edges (m, 2) oriented with the domain on their left, free interior points (n,) bool, the
-    segments that border the domain (k,) bool: those with a front edge).
+    segments that border the domain (k,) bool: those with a front edge, and each front edge's segment).
 
     From the constrained Delaunay triangulation of the discretised domain: each segment half-edge whose
     triangle is kept is a front edge.  Crossing segments, segments through vertices and coincident points are
@@ -762,9 +762,32 @@ def _initial_front(dom: PlanarDomain):
     used[order[T.reshape(-1, 3)[c.alive].ravel()]] = True
     on_seg = np.zeros(n, dtype=bool)
     on_seg[dom.segments.ravel()] = True
+    sid = c.cons[slots].astype(np.int64) - 1  # cons: the segment's index + 1
     kept = np.zeros(len(dom.segments), dtype=bool)
-    kept[c.cons[slots] - 1] = True  # cons: the segment's index + 1
-    return front, used & ~on_seg, kept
+    kept[sid] = True
+    return front, used & ~on_seg, kept, sid
+
+
+def _discretised_front(domain: PlanarDomain, dom: PlanarDomain, parent):
+    """``_initial_front(dom)`` for ``dom = discretise(domain, ...)`` from the (much smaller) CDT of
+    ``domain``: each front edge along segment i becomes i's pieces (``parent``: each piece's segment), in
+    order along the edge's direction.  The new points all lie on segments, so none is free; a domain that
+    ``_initial_front`` refuses is refused here, since discretising adds no crossing or coincidence."""
+    front0, free0, kept0, sid0 = _initial_front(domain)
+    S = domain.segments
+    first = np.searchsorted(parent, np.arange(len(S)))
+    count = np.bincount(parent, minlength=len(S))
+    forward = front0[:, 0] == S[sid0, 0]
+    # piece j of front edge i: the j-th piece of its segment, counted from the edge's start
+    k = count[sid0]
+    edge = np.repeat(np.arange(len(front0)), k)
+    j = np.arange(len(edge)) - np.repeat(np.cumsum(k) - k, k)
+    piece = first[sid0[edge]] + np.where(forward[edge], j, k[edge] - 1 - j)
+    P = dom.segments[piece]
+    front = np.where(forward[edge, None], P, P[:, ::-1])
+    free = np.zeros(len(dom.points), dtype=bool)
+    free[:len(free0)] = free0
+    return np.ascontiguousarray(front, dtype=np.int64), free, kept0[parent], piece
 
 
 def _pocket_triangles(xy, edges):
@@ -905,7 +928,7 @@ def _front_mesh(dom: PlanarDomain, field_, budget, progress, initial=None):
     """``aft_arrays``' results and (half, vh), the triangles' half-edge twins and a half-edge out of each point
     from the kernel (None when the fallback closed pockets: their triangles have none).  ``initial``: what
     ``_initial_front(dom)`` gives, if the caller has it."""
-    front, free, _ = _initial_front(dom) if initial is None else initial
+    front, free = (_initial_front(dom) if initial is None else initial)[:2]
     if len(front) == 0:
         raise MeshError("No segment borders the domain's interior, so there is nothing to mesh.")
     P = dom.points
@@ -1014,10 +1037,14 @@ def aft(domain: PlanarDomain, size=None, min_angle=None, max_area=None, keep_bou
     progress = progress or Progress()
     t0 = time.perf_counter()
     field_ = method_field(domain, size, min_angle, max_area, "aft")
-    dom = domain if keep_boundary else discretise(domain, field_)
+    if keep_boundary:
+        dom = domain
+        initial = _initial_front(dom)
+    else:
+        dom, parent = discretise(domain, field_, parents=True)
+        initial = _discretised_front(domain, dom, parent)
     t1 = time.perf_counter()
     progress.update("front", 0.05)
-    initial = _initial_front(dom)
     points, tris, front, st, halves = _front_mesh(dom, field_, budget, progress, initial)
     t2 = time.perf_counter()
     if smooth:

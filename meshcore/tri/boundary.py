@@ -19,8 +19,11 @@ from ..domain import PlanarDomain
 SAMPLES = 33
 
 
-def discretise(domain: PlanarDomain, size) -> PlanarDomain:
-    """The domain with every segment divided by the size field ``size`` (callable on (m, 2) points)."""
+def discretise(domain: PlanarDomain, size, parents: bool = False):
+    """The domain with every segment divided by the size field ``size`` (callable on (m, 2) points).
+
+    Segment i's pieces come in a row, in order from its first point to its second; ``parents``: also
+    return the segment each piece comes from, (k,) int64."""
     p, s = domain.points, domain.segments
     a, b = p[s[:, 0]], p[s[:, 1]]
     t = np.linspace(0.0, 1.0, SAMPLES)
@@ -56,7 +59,8 @@ def discretise(domain: PlanarDomain, size) -> PlanarDomain:
     point_markers = None
     if domain.point_markers is not None:
         point_markers = np.concatenate([domain.point_markers, np.repeat(domain.segment_markers, pieces - 1)])
-    return PlanarDomain(np.vstack([p, new_pts]), segs, markers, domain.holes, domain.regions, point_markers)
+    out = PlanarDomain(np.vstack([p, new_pts]), segs, markers, domain.holes, domain.regions, point_markers)
+    return (out, seg_of_piece) if parents else out
 
 
 def planarise(domain: PlanarDomain):
