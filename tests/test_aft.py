@@ -390,3 +390,19 @@ def test_the_front_from_the_coarse_domain_is_the_discretised_domains_front():
         assert sorted(map(tuple, got[0].tolist())) == sorted(map(tuple, want[0].tolist()))
         assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2])
         assert (np.sort(dom.segments[got[3]], axis=1) == np.sort(got[0], axis=1)).all()  # each edge's piece
+
+
+def test_a_boundary_finer_than_the_size_grades_up_from_its_spacing():
+    # a unit square whose sides come in pieces of 0.01, meshed at h = 0.04 (keep_boundary): the sizes grow
+    # from the boundary's spacing, so the first layer is near-equilateral, not 0.01-based spikes of 0.04
+    # (before: smallest angle 18 degrees, 17% of the triangles under 35)
+    d = discretise(PlanarDomain.from_loops([square()]), lambda p: np.full(len(p), 0.01))
+    m, r = aft(d, size=0.04, keep_boundary=True)
+    check_mesh(d, m, [square()], keep_boundary=True)
+    ang = quality.measure(m, "min_angle")
+    assert ang.min() > 25.0 and np.mean(ang < 35.0) < 0.01
+    e, length = edge_lengths(m)
+    c = m.points[e, :2].mean(axis=1)
+    wall = np.minimum(np.minimum(c[:, 0], 1 - c[:, 0]), np.minimum(c[:, 1], 1 - c[:, 1]))
+    assert np.median(length[wall < 0.01]) < 0.015  # fine at the boundary
+    assert np.median(length[wall > 0.3]) > 0.035  # h in the middle

@@ -62,10 +62,15 @@ Phases:
    the free points).
 
 Sizes inside the kernel come from a bilinear background grid of h
-(``frontal._size_grid``).  With ``keep_boundary``, a segment longer than
-``OVERSIZED`` h raises the grid to max(h, L - ``GRADE`` d) around it (d the
-distance to it): a front cannot shrink its facets much faster, and small
-triangles would otherwise crowd the long facets (taken last) into slivers.
+(``frontal._size_grid``), graded from the boundary's own spacing where it
+differs much from h: a segment longer than ``OVERSIZED`` h raises the grid
+to max(h, L - ``GRADE`` d) around it (d the distance to it): a front cannot
+shrink its facets much faster, and small triangles would otherwise crowd the
+long facets (taken last) into slivers; a segment shorter than
+``UNDERSIZED`` h lowers it to min(h, L + ``GRADE_UP`` d), so the first
+layer on a fine boundary is near-equilateral instead of spikes of apex
+2 asin(L / 2h), and the sizes grow from the boundary as Gmsh's
+extend-from-boundary sizes do.
 
 The output is built by ``tri.assemble`` and has the layout of ``cdt_full``: a
 triangle block with entity ids and "region" cell data (flooded from the
@@ -87,6 +92,7 @@ edge (at most ``TRIES`` times per edge ever created).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -121,6 +127,8 @@ SWEEPS = 5  # Laplacian sweeps of the final smoothing
 POLISH_BELOW = 46.0  # degrees: the worst triangles under this get their stars polished (optimize.polish)
 OVERSIZED = 1.5  # a segment longer than this times h grades the sizes around it (``_boundary_grading``)
 GRADE = 0.7  # ... by this slope, about the fastest a front shrinks
+UNDERSIZED = 0.8  # a segment shorter than this times h grades the sizes around it, up from its length,
+GRADE_UP = 0.2  # ... by this slope
 PAUSE_EVERY = 100_000  # triangles between two pauses of the kernel (progress, cancel)
 TRIES = 3  # a facet is postponed at most this many times before it is left to the pocket fallback
 CELLS = 1 << 21  # at most this many bucket-grid cells
@@ -889,32 +897,60 @@ def _grid_for(lo, hi, expected):
     return float(lo[0] - 0.5 * cs), float(lo[1] - 0.5 * cs), float(cs), nx, ny
 
 
+@njit(**_JIT)
+def _grade_near(g, gx0, gy0, gdx, gdy, ax, ay, bx, by, L, slope, up):
+    """g raised to max(g, L - slope d) (``up``) or lowered to min(g, L + slope d) at the grid nodes near
+    each segment a-b of length L, d a node's distance to the segment; only the nodes where the bound can
+    change g are visited: within (L - g_min) / slope (up) or (g_max - L) / slope (down) of the segment."""
+    nx, ny = g.shape
+    lo, hi = g.min(), g.max()
+    for s in range(ax.shape[0]):
+        reach = (L[s] - lo) / slope if up else (hi - L[s]) / slope
+        if reach <= 0.0:
+            continue
+        i0 = max(0, int(math.floor((min(ax[s], bx[s]) - reach - gx0) / gdx)))
+        i1 = min(nx - 1, int(math.ceil((max(ax[s], bx[s]) + reach - gx0) / gdx)))
+        j0 = max(0, int(math.floor((min(ay[s], by[s]) - reach - gy0) / gdy)))
+        j1 = min(ny - 1, int(math.ceil((max(ay[s], by[s]) + reach - gy0) / gdy)))
+        dx, dy = bx[s] - ax[s], by[s] - ay[s]
+        dd = dx * dx + dy * dy
+        for i in range(i0, i1 + 1):
+            x = gx0 + gdx * i
+            for j in range(j0, j1 + 1):
+                y = gy0 + gdy * j
+                t = min(1.0, max(0.0, ((x - ax[s]) * dx + (y - ay[s]) * dy) / dd))
+                d = math.hypot(x - ax[s] - t * dx, y - ay[s] - t * dy)
+                if up:
+                    g[i, j] = max(g[i, j], L[s] - slope * d)
+                else:
+                    g[i, j] = min(g[i, j], L[s] + slope * d)
+
+
 def _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_):
-    """The size grid raised to max(h, L - GRADE d) near each segment of length L above OVERSIZED h(midpoint).
+    """The size grid graded from the boundary's own spacing where it differs much from h: raised to
+    max(h, L - GRADE d) near each segment of length L above OVERSIZED h(midpoint), lowered to
+    min(h, L + GRADE_UP d) near each one below UNDERSIZED h (d the distance to the segment).
 
     A front can shrink its facets only so fast (a layer of height about delta shrinks them to no less than
     SHRINK delta); a kept boundary much coarser than h would otherwise be crowded by small triangles before
-    its long facets are taken, leaving slivers on them.
+    its long facets are taken, leaving slivers on them.  A boundary much finer than h would start the front
+    with triangles of apex angle 2 asin(L / 2h), as thin as 36 degrees at L = 0.6 h, so the sizes grow from L
+    as Gmsh's extend-from-boundary sizes do.
     """
     P, S = dom.points, dom.segments
     a, b = P[S[:, 0]], P[S[:, 1]]
     L = np.linalg.norm(b - a, axis=1)
     h = np.asarray(field_(0.5 * (a + b)), dtype=np.float64)
-    big = np.flatnonzero(L > OVERSIZED * h)
-    if len(big) == 0:
+    big = L > OVERSIZED * h
+    small = L < UNDERSIZED * h
+    if not big.any() and not small.any():
         return g
-    nx, ny = g.shape
-    X, Y = np.meshgrid(gx0 + gdx * np.arange(nx), gy0 + gdy * np.arange(ny), indexing="ij")
-    Q = np.column_stack([X.ravel(), Y.ravel()])
-    out = g.ravel().copy()
-    step = max(1, (1 << 22) // len(Q))
-    for k in range(0, len(big), step):
-        sel = big[k:k + step]
-        A_, D = a[sel], b[sel] - a[sel]
-        t = np.clip(((Q[:, None, :] - A_[None]) * D[None]).sum(axis=2) / (D * D).sum(axis=1)[None], 0.0, 1.0)
-        d = np.linalg.norm(Q[:, None, :] - (A_[None] + t[:, :, None] * D[None]), axis=2)
-        out = np.maximum(out, (L[sel][None] - GRADE * d).max(axis=1))
-    return np.ascontiguousarray(out.reshape(g.shape))
+    g = g.copy()
+    for sel, slope, up in ((big, GRADE, True), (small, GRADE_UP, False)):
+        if sel.any():
+            _grade_near(g, gx0, gy0, gdx, gdy, np.ascontiguousarray(a[sel, 0]), np.ascontiguousarray(a[sel, 1]),
+                        np.ascontiguousarray(b[sel, 0]), np.ascontiguousarray(b[sel, 1]), L[sel], slope, up)
+    return g
 
 
 def aft_arrays(dom: PlanarDomain, field_, budget=None, progress=None):
@@ -934,7 +970,11 @@ def _front_mesh(dom: PlanarDomain, field_, budget, progress, initial=None):
     P = dom.points
     lo, hi = P.min(axis=0), P.max(axis=0)
     probe = np.asarray(field_(P), dtype=np.float64)
-    g, gx0, gy0, gdx, gdy = _size_grid(field_, lo, hi, float(probe.min()))
+    seg_len = np.linalg.norm(P[dom.segments[:, 1]] - P[dom.segments[:, 0]], axis=1)
+    # the grid resolves the sizes and, down to a quarter of them, the spacing of a boundary finer than them
+    # (``_boundary_grading``; one tiny segment must not make a huge grid)
+    hmin = float(probe.min())
+    g, gx0, gy0, gdx, gdy = _size_grid(field_, lo, hi, min(hmin, max(float(seg_len.min()), 0.25 * hmin)))
     g = _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_)
     box = float(np.prod(np.maximum(hi - lo, 0.0)))
     expected = box * float(np.mean(1.0 / g ** 2)) * 4.0 / SQ3  # equilateral triangles of side h fill the box
