@@ -88,6 +88,15 @@ def _flood(nbr, blocked, start, label, value):
                 top += 1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _probe(table, key, mask):
+    """The slot of ``key`` in the open-addressing ``table`` (-1 for empty), or the empty slot it would take."""
+    i = (key * 0x9E3779B1) & mask
+    while table[i] != -1 and table[i] != key:
+        i = (i + 1) & mask
+    return i
+
+
 @njit(cache=True, nogil=True)
 def _edge_links(T, seg, n):
     """(nbr, blocked, found): for each edge e = 3 t + k (corner k to k + 1) the triangle across it (-1 on
@@ -107,9 +116,7 @@ def _edge_links(T, seg, n):
     for e in range(3 * m):
         a, b = T[e // 3, e % 3], T[e // 3, (e % 3 + 1) % 3]
         key = min(a, b) * n + max(a, b)
-        i = (key * 0x9E3779B1) & mask
-        while keys[i] != -1 and keys[i] != key:
-            i = (i + 1) & mask
+        i = _probe(keys, key, mask)
         if keys[i] == key:
             f = last[i]
             nbr[f] = e // 3
@@ -119,25 +126,15 @@ def _edge_links(T, seg, n):
     found = np.zeros(seg.shape[0], dtype=np.bool_)
     skeys = np.full(size, -1, dtype=np.int64)
     for s in range(seg.shape[0]):
-        a, b = seg[s, 0], seg[s, 1]
-        key = min(a, b) * n + max(a, b)
-        i = (key * 0x9E3779B1) & mask
-        while keys[i] != -1 and keys[i] != key:
-            i = (i + 1) & mask
-        found[s] = keys[i] == key
+        key = min(seg[s, 0], seg[s, 1]) * n + max(seg[s, 0], seg[s, 1])
+        found[s] = keys[_probe(keys, key, mask)] == key
         if found[s]:
-            i = (key * 0x9E3779B1) & mask
-            while skeys[i] != -1 and skeys[i] != key:
-                i = (i + 1) & mask
-            skeys[i] = key
+            skeys[_probe(skeys, key, mask)] = key
     blocked = np.zeros(3 * m, dtype=np.bool_)
     for e in range(3 * m):
         a, b = T[e // 3, e % 3], T[e // 3, (e % 3 + 1) % 3]
         key = min(a, b) * n + max(a, b)
-        i = (key * 0x9E3779B1) & mask
-        while skeys[i] != -1 and skeys[i] != key:
-            i = (i + 1) & mask
-        blocked[e] = skeys[i] == key
+        blocked[e] = skeys[_probe(skeys, key, mask)] == key
     return nbr, blocked, found
 
 
