@@ -305,23 +305,23 @@ def _circumcentre(P, a, b, c, d):
 
 
 @njit(**_JIT)
-def _insert_centres(P, npts, cand, tet, adj, cons, region, fresh, ctr, free, mark, face, inf, enc, enc_l, enc_k, segs,
-                    ws):
-    """Protected insertion of the circumcentres of the candidate tetrahedra cand (k, 5: slot, four vertices),
-    skipping those that died or changed.  Returns (points now, inserted, encroached count, stopped early);
-    ``enc`` gets each refusing face (three vertices and its facet), ``enc_l`` the refused tetrahedron's
+def _insert_centres(P, npts, cand, k0, ne, tet, adj, cons, region, fresh, ctr, free, mark, face, inf, enc, enc_l,
+                    enc_k, segs, ws):
+    """Protected insertion of the circumcentres of the candidate tetrahedra cand[k0:] (rows: slot, four
+    vertices), skipping those that died or changed.  Returns (points now, inserted, encroached count, the row
+    it stopped at: cand's length, or the first row that found the tetrahedron arrays full); ``enc`` gets each
+    refusing face from row ``ne`` on (three vertices and its facet), ``enc_l`` the refused tetrahedron's
     shortest edge, ``enc_k`` its row in cand."""
     cavity, bface, fverts, newt, hkey, hval, hused = ws
     of = np.empty(4, dtype=np.int64)
-    ne = 0
     done = 0
-    for k in range(cand.shape[0]):
+    for k in range(k0, cand.shape[0]):
         t = cand[k, 0]
         if tet[4 * t] != cand[k, 1] or tet[4 * t + 1] != cand[k, 2] or tet[4 * t + 2] != cand[k, 3] \
                 or tet[4 * t + 3] != cand[k, 4] or region[t] <= 0:
             continue
         if npts >= P.shape[0]:
-            return npts, done, ne, True
+            return npts, done, ne, k
         x, y, z = _circumcentre(P, cand[k, 1], cand[k, 2], cand[k, 3], cand[k, 4])
         if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
             continue
@@ -331,7 +331,7 @@ def _insert_centres(P, npts, cand, tet, adj, cons, region, fresh, ctr, free, mar
         s = _insert_point(P, npts, t, True, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface, fverts,
                           newt, hkey, hval, hused, face, inf, of, segs)
         if s == FULL:
-            return npts, done, ne, True
+            return npts, done, ne, k
         if s == INSERTED:
             npts += 1
             done += 1
@@ -347,7 +347,7 @@ def _insert_centres(P, npts, cand, tet, adj, cons, region, fresh, ctr, free, mar
                 enc_l[ne] = np.sqrt(lmin)
                 enc_k[ne] = k
                 ne += 1
-    return npts, done, ne, False
+    return npts, done, ne, cand.shape[0]
 
 
 class Tetrahedralisation:
@@ -462,14 +462,19 @@ class Tetrahedralisation:
         enc_l = np.empty(len(cand))
         enc_k = np.empty(len(cand), dtype=np.int64)
         self.reserve_points(len(cand) + 1)
-        while 4 * (self.ctr[0] + 40 * len(cand) + 1024) > len(self.tet):
-            self._grow_tets()
-        npts, done, ne, stopped = _insert_centres(self.P, self.n, cand, self.tet, self.adj, self.cons, self.region,
-                                                  self.fresh, self.ctr, self.free, self.mark, FACE, self.inf, enc,
-                                                  enc_l, enc_k, np.zeros(0, dtype=np.int64) if segs is None else segs,
-                                                  self._workspace())
-        self.n = npts  # a stop for room leaves the rest of the candidates to the next round
-        if stopped:
+        segs = np.zeros(0, dtype=np.int64) if segs is None else segs
+        # room is made when the kernel finds the arrays full, and it goes on from that row: the same result as
+        # unbounded room, without reserving (and paging in) room for the worst case up front
+        k, ne, done = 0, 0, 0
+        while True:
+            npts, d, ne, k = _insert_centres(self.P, self.n, cand, k, ne, self.tet, self.adj, self.cons, self.region,
+                                             self.fresh, self.ctr, self.free, self.mark, FACE, self.inf, enc, enc_l,
+                                             enc_k, segs, self._workspace())
+            self.n = npts
+            done += d
+            if k >= len(cand):
+                break
+            self.reserve_points(len(cand) - k + 1)
             self._grow_tets()
         return done, enc[:ne].copy(), enc_l[:ne].copy(), enc_k[:ne].copy()
 
