@@ -4,7 +4,10 @@
 
 Delaunay refinement bounds the radius-edge ratio but not the dihedral angles:
 slivers (four nearly cocircular points) survive it.  Following Freitag and
-Ollivier-Gooch (1997) and Klingner and Shewchuk (2007), each pass does
+Ollivier-Gooch (1997) and Klingner and Shewchuk (2007), each pass sweeps the
+tetrahedra below ``GOOD``, worst first, making at each the best of its flips
+(the one whose new tetrahedra have the largest smallest angle) until none
+helps, then smooths:
 
 - 2-3 flips: two tetrahedra (x, y, z, d), (x, y, z, e) sharing an interior face
   become three around the new edge de, when de crosses the face (all three
@@ -24,6 +27,11 @@ tetrahedra (Klingner and Shewchuk's habit).  Faces on the boundary and between
 regions are never flipped, boundary nodes never move: the boundary stays the
 recovered surface exactly.  General edge removal (degree four and more),
 vertex insertion and multi-face removal are not done.
+
+The face adjacency (``nbr``: the tetrahedron across each face, -1 on the
+boundary) is built once by hashing and kept up to date by each flip, which
+rewrites its own rows and points its six (2-3) or six (3-2) outer neighbours
+at the new tetrahedra; the ring of an edge is walked through it.
 """
 
 from __future__ import annotations
@@ -69,23 +77,24 @@ def _unit_normal(P, p, q, r):
 
 
 @njit(**_JIT)
-def _angle(f, g):
-    cs = f[0] * g[0] + f[1] * g[1] + f[2] * g[2]
-    return 180.0 - np.degrees(np.arccos(min(1.0, max(-1.0, cs))))
+def _cos(f, g):
+    return f[0] * g[0] + f[1] * g[1] + f[2] * g[2]
 
 
 @njit(**_JIT)
 def min_dihedral(P, a, b, c, d):
-    """The smallest dihedral angle (degrees) of tetrahedron (a, b, c, d), 0 for a flat one (the outward face
-    normals in scalars: this runs for every tetrahedron a flip or a move touches)."""
+    """The smallest dihedral angle (degrees) of tetrahedron (a, b, c, d), 0 for a flat one.  The dihedral angle
+    at an edge is 180 degrees less the angle between the outward normals of its two faces, so it grows with
+    their dot product: the smallest is one arccos of the smallest dot product (this runs for every
+    tetrahedron a flip or a move touches)."""
     n0 = _unit_normal(P, b, c, d)  # FACE's faces, opposite a, b, c, d
     n1 = _unit_normal(P, a, d, c)
     n2 = _unit_normal(P, a, b, d)
     n3 = _unit_normal(P, a, c, b)
     if not (n0[3] and n1[3] and n2[3] and n3[3]):
         return 0.0
-    lo = min(_angle(n0, n1), _angle(n0, n2), _angle(n0, n3))
-    return min(lo, _angle(n1, n2), _angle(n1, n3), _angle(n2, n3))
+    cs = min(_cos(n0, n1), _cos(n0, n2), _cos(n0, n3), _cos(n1, n2), _cos(n1, n3), _cos(n2, n3))
+    return 180.0 - np.degrees(np.arccos(min(1.0, max(-1.0, cs))))
 
 
 @njit(**_JIT)
@@ -97,108 +106,220 @@ def qualities(P, T):
 
 
 @njit(**_JIT)
-def _flips23(P, T, nt, nbr, reg, q, touched, margin, good):
-    """One pass of 2-3 flips over the faces (t, i) with a neighbour; T has room for new rows past nt."""
-    done = 0
-    m = nt
-    for t in range(m):
-        if touched[t] or T[t, 0] < 0:
-            continue
-        for i in range(4):
-            u = nbr[t, i]
-            if u < 0 or u < t or touched[u] or reg[u] != reg[t]:
-                continue
-            x, y, z = T[t, FACE[i, 0]], T[t, FACE[i, 1]], T[t, FACE[i, 2]]
-            d = T[t, i]
-            e = -1
-            for k in range(4):
-                w = T[u, k]
-                if w != x and w != y and w != z:
-                    e = w
-            old = min(q[t], q[u])
-            if old >= good:
-                continue
-            if not (_positive(P, x, y, d, e) and _positive(P, y, z, d, e) and _positive(P, z, x, d, e)):
-                continue
-            q1 = min_dihedral(P, x, y, d, e)
-            q2 = min_dihedral(P, y, z, d, e)
-            q3 = min_dihedral(P, z, x, d, e)
-            new = min(q1, min(q2, q3))
-            if new <= old + margin:
-                continue
-            T[t, 0], T[t, 1], T[t, 2], T[t, 3] = x, y, d, e
-            T[u, 0], T[u, 1], T[u, 2], T[u, 3] = y, z, d, e
-            T[nt, 0], T[nt, 1], T[nt, 2], T[nt, 3] = z, x, d, e
-            q[t], q[u], q[nt] = q1, q2, q3
-            reg[nt] = reg[t]
-            touched[t] = touched[u] = touched[nt] = True
-            nt += 1
-            done += 1
-            break
-    return nt, done
+def _across(T, nbr, t, a, b, c):
+    """The neighbour of t across its face {a, b, c} (-1 on the boundary)."""
+    for j in range(4):
+        w = T[t, j]
+        if w != a and w != b and w != c:
+            return nbr[t, j]
+    return -1
 
 
 @njit(**_JIT)
-def _flips32(P, T, ring, reg, q, touched, margin, good):
-    """3-2 flips of the edges (a, b, t1, t2, t3) of degree three."""
-    done = 0
-    for k in range(ring.shape[0]):
-        a, b = ring[k, 0], ring[k, 1]
-        t1, t2, t3 = ring[k, 2], ring[k, 3], ring[k, 4]
-        if touched[t1] or touched[t2] or touched[t3] or reg[t1] != reg[t2] or reg[t1] != reg[t3]:
-            continue
-        if min(q[t1], min(q[t2], q[t3])) >= good:
-            continue
-        others = np.empty(6, dtype=np.int64)
-        n = 0
-        for t in (t1, t2, t3):
-            for j in range(4):
-                w = T[t, j]
-                if w != a and w != b:
-                    others[n] = w
-                    n += 1
-        if n != 6:
-            continue
-        c = others[0]
-        d = others[1]
-        e = -1
-        for j in range(2, 6):
-            if others[j] != c and others[j] != d:
-                e = others[j]
-        cnt_c = 0
-        cnt_d = 0
-        cnt_e = 0
-        for j in range(6):
-            cnt_c += others[j] == c
-            cnt_d += others[j] == d
-            cnt_e += others[j] == e
-        if e < 0 or cnt_c != 2 or cnt_d != 2 or cnt_e != 2:
-            continue  # not a closed ring: the edge is on the boundary
-        if not _positive(P, c, d, e, a):
-            c, d = d, c
-        if not (_positive(P, c, d, e, a) and _positive(P, d, c, e, b)):
-            continue
-        # ab must cross the triangle cde: its three edges turn the same way around ab
-        s1 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
-                      P[d, 0], P[d, 1], P[d, 2])
-        s2 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[d, 0], P[d, 1], P[d, 2],
-                      P[e, 0], P[e, 1], P[e, 2])
-        s3 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[e, 0], P[e, 1], P[e, 2],
-                      P[c, 0], P[c, 1], P[c, 2])
-        if not ((s1 > 0 and s2 > 0 and s3 > 0) or (s1 < 0 and s2 < 0 and s3 < 0)):
-            continue
-        old = min(q[t1], min(q[t2], q[t3]))
-        q1 = min_dihedral(P, c, d, e, a)
-        q2 = min_dihedral(P, d, c, e, b)
-        if min(q1, q2) <= old + margin:
-            continue
-        T[t1, 0], T[t1, 1], T[t1, 2], T[t1, 3] = c, d, e, a
-        T[t2, 0], T[t2, 1], T[t2, 2], T[t2, 3] = d, c, e, b
-        T[t3, 0] = -1
-        q[t1], q[t2] = q1, q2
-        touched[t1] = touched[t2] = touched[t3] = True
-        done += 1
-    return done
+def _repoint(nbr, w, old, new):
+    """w's neighbour ``old`` (across the one face they share) becomes ``new``."""
+    if w < 0:
+        return
+    for j in range(4):
+        if nbr[w, j] == old:
+            nbr[w, j] = new
+            return
+
+
+@njit(**_JIT)
+def _flip23(P, T, nbr, reg, q, t, i, s, margin, apply):
+    """2-3 flip of the face opposite vertex i of t into slot s (free): the two tetrahedra (x, y, z, d),
+    (x, y, z, e) become three around de when all three are positive by exact orient3d (de crosses the
+    triangle xyz) and the smallest angle grows by more than ``margin``.  Returns the new smallest angle (-1
+    when the flip is not allowed); made only when ``apply``."""
+    u = nbr[t, i]
+    if u < 0 or reg[u] != reg[t]:
+        return -1.0
+    x, y, z = T[t, FACE[i, 0]], T[t, FACE[i, 1]], T[t, FACE[i, 2]]
+    d = T[t, i]
+    e = -1
+    for k in range(4):
+        w = T[u, k]
+        if w != x and w != y and w != z:
+            e = w
+    old = min(q[t], q[u])
+    if not (_positive(P, x, y, d, e) and _positive(P, y, z, d, e) and _positive(P, z, x, d, e)):
+        return -1.0
+    q1 = min_dihedral(P, x, y, d, e)
+    q2 = min_dihedral(P, y, z, d, e)
+    q3 = min_dihedral(P, z, x, d, e)
+    new = min(q1, min(q2, q3))
+    if new <= old + margin:
+        return -1.0
+    if not apply:
+        return new
+    # the six outer faces, read before the rows are rewritten
+    tx, ty, tz = _across(T, nbr, t, y, z, d), _across(T, nbr, t, z, x, d), _across(T, nbr, t, x, y, d)
+    ux, uy, uz = _across(T, nbr, u, y, z, e), _across(T, nbr, u, z, x, e), _across(T, nbr, u, x, y, e)
+    # slots: A = t (x, y, d, e), B = u (y, z, d, e), C = s (z, x, d, e); row i of nbr is across from vertex i
+    # (an outer neighbour touches t or u, not both: else de would not cross xyz)
+    _repoint(nbr, tx, t, u)
+    _repoint(nbr, ty, t, s)
+    _repoint(nbr, uy, u, s)
+    _repoint(nbr, uz, u, t)
+    T[t, 0], T[t, 1], T[t, 2], T[t, 3] = x, y, d, e
+    T[u, 0], T[u, 1], T[u, 2], T[u, 3] = y, z, d, e
+    T[s, 0], T[s, 1], T[s, 2], T[s, 3] = z, x, d, e
+    nbr[t, 0], nbr[t, 1], nbr[t, 2], nbr[t, 3] = u, s, uz, tz
+    nbr[u, 0], nbr[u, 1], nbr[u, 2], nbr[u, 3] = s, t, ux, tx
+    nbr[s, 0], nbr[s, 1], nbr[s, 2], nbr[s, 3] = t, u, uy, ty
+    q[t], q[u], q[s] = q1, q2, q3
+    reg[s] = reg[t]
+    return new
+
+
+@njit(**_JIT)
+def _ring3(T, nbr, reg, t, p, r):
+    """The tetrahedra around the edge (T[t, p], T[t, r]) when it has exactly three, all of t's region, in a
+    closed ring (an interior edge): (t2, t3), else (-1, -1)."""
+    a, b = T[t, p], T[t, r]
+    k = 0
+    while k == p or k == r:
+        k += 1
+    prev, cur = t, nbr[t, k]
+    r1 = r2 = -1
+    while cur != t:
+        if cur < 0 or reg[cur] != reg[t] or r2 >= 0:
+            return -1, -1
+        if r1 < 0:
+            r1 = cur
+        else:
+            r2 = cur
+        nxt = -1
+        for j in range(4):
+            w = T[cur, j]
+            if w != a and w != b and nbr[cur, j] != prev:
+                nxt = nbr[cur, j]
+                break
+        prev, cur = cur, nxt
+    if r2 < 0:
+        return -1, -1
+    return r1, r2
+
+
+@njit(**_JIT)
+def _holds(T, t, x, y):
+    hx = hy = False
+    for j in range(4):
+        hx |= T[t, j] == x
+        hy |= T[t, j] == y
+    return hx and hy
+
+
+@njit(**_JIT)
+def _flip32(P, T, nbr, q, a, b, t1, t2, t3, margin, apply):
+    """3-2 flip of the edge ab of degree three (tetrahedra t1, t2, t3): they become (c, d, e, a) in slot t1 and
+    (d, c, e, b) in slot t2 when ab crosses the triangle cde, both are positive by exact orient3d and the
+    smallest angle grows by more than ``margin``.  Returns the new smallest angle (-1 when the flip is not
+    allowed); made only when ``apply`` (t3 is then dead)."""
+    c = d = e = -1
+    for t in (t1, t2, t3):
+        for j in range(4):
+            w = T[t, j]
+            if w != a and w != b and w != c and w != d and w != e:
+                if c < 0:
+                    c = w
+                elif d < 0:
+                    d = w
+                else:
+                    e = w
+    if e < 0:
+        return -1.0
+    if not _positive(P, c, d, e, a):
+        c, d = d, c
+    if not (_positive(P, c, d, e, a) and _positive(P, d, c, e, b)):
+        return -1.0
+    # ab must cross the triangle cde: its three edges turn the same way around ab
+    s1 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                  P[d, 0], P[d, 1], P[d, 2])
+    s2 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[d, 0], P[d, 1], P[d, 2],
+                  P[e, 0], P[e, 1], P[e, 2])
+    s3 = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[e, 0], P[e, 1], P[e, 2],
+                  P[c, 0], P[c, 1], P[c, 2])
+    if not ((s1 > 0 and s2 > 0 and s3 > 0) or (s1 < 0 and s2 < 0 and s3 < 0)):
+        return -1.0
+    old = min(q[t1], min(q[t2], q[t3]))
+    q1 = min_dihedral(P, c, d, e, a)
+    q2 = min_dihedral(P, d, c, e, b)
+    new = min(q1, q2)
+    if new <= old + margin:
+        return -1.0
+    if not apply:
+        return new
+    # the old tetrahedron holding each ring edge, and the outer faces on a's side (opposite b) and b's side
+    tde = t1 if _holds(T, t1, d, e) else (t2 if _holds(T, t2, d, e) else t3)
+    tce = t1 if _holds(T, t1, c, e) else (t2 if _holds(T, t2, c, e) else t3)
+    tcd = t1 if _holds(T, t1, c, d) else (t2 if _holds(T, t2, c, d) else t3)
+    a_de, a_ce, a_cd = _across(T, nbr, tde, a, d, e), _across(T, nbr, tce, a, c, e), _across(T, nbr, tcd, a, c, d)
+    b_de, b_ce, b_cd = _across(T, nbr, tde, b, d, e), _across(T, nbr, tce, b, c, e), _across(T, nbr, tcd, b, c, d)
+    # each outer neighbour touches one old tetrahedron only (two would make it a new one's twin or give ab a
+    # fourth tetrahedron), so it can be repointed at once
+    _repoint(nbr, a_de, tde, t1)
+    _repoint(nbr, a_ce, tce, t1)
+    _repoint(nbr, a_cd, tcd, t1)
+    _repoint(nbr, b_de, tde, t2)
+    _repoint(nbr, b_ce, tce, t2)
+    _repoint(nbr, b_cd, tcd, t2)
+    T[t1, 0], T[t1, 1], T[t1, 2], T[t1, 3] = c, d, e, a
+    T[t2, 0], T[t2, 1], T[t2, 2], T[t2, 3] = d, c, e, b
+    T[t3, 0] = -1
+    nbr[t1, 0], nbr[t1, 1], nbr[t1, 2], nbr[t1, 3] = a_de, a_ce, a_cd, t2
+    nbr[t2, 0], nbr[t2, 1], nbr[t2, 2], nbr[t2, 3] = b_ce, b_de, b_cd, t1
+    q[t1], q[t2] = q1, q2
+    q[t3] = 180.0
+    return new
+
+
+_PAIRS = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]], dtype=np.int64)
+
+
+@njit(**_JIT)
+def _flip_sweep(P, T, nbr, reg, q, nt, free, nfree, order, margin, good, pairs):
+    """One sweep of 2-3 and 3-2 flips over the tetrahedra ``order`` (those below ``good``, worst first): at
+    each, of the flips of its faces and of its edges of degree three the one giving the largest smallest
+    angle is made, and the tetrahedron now in its slot is tried again (every flip raises the smallest angle
+    of what it replaces, so the sweep ends).  New tetrahedra take dead slots from ``free`` first, then rows
+    past nt.  Returns (nt, nfree, 2-3 flips, 3-2 flips)."""
+    f23 = 0
+    f32 = 0
+    for j in range(order.shape[0]):
+        t = order[j]
+        while T[t, 0] >= 0 and q[t] < good:
+            best, bi, bk, b2, b3 = -1.0, -1, -1, -1, -1
+            room = nfree > 0 or nt < T.shape[0]
+            s = free[nfree - 1] if nfree > 0 else nt
+            if room:
+                for i in range(4):
+                    v = _flip23(P, T, nbr, reg, q, t, i, s, margin, False)
+                    if v > best:
+                        best, bi = v, i
+            for k in range(6):
+                t2, t3 = _ring3(T, nbr, reg, t, pairs[k, 0], pairs[k, 1])
+                if t2 < 0:
+                    continue
+                v = _flip32(P, T, nbr, q, T[t, pairs[k, 0]], T[t, pairs[k, 1]], t, t2, t3, margin, False)
+                if v > best:
+                    best, bi, bk, b2, b3 = v, -1, k, t2, t3
+            if best < 0.0:
+                break
+            if bk < 0:
+                _flip23(P, T, nbr, reg, q, t, bi, s, margin, True)
+                if nfree > 0:
+                    nfree -= 1
+                else:
+                    nt += 1
+                f23 += 1
+            else:
+                _flip32(P, T, nbr, q, T[t, pairs[bk, 0]], T[t, pairs[bk, 1]], t, b2, b3, margin, True)
+                free[nfree] = b3
+                nfree += 1
+                f32 += 1
+    return nt, nfree, f23, f32
 
 
 @njit(**_JIT)
@@ -294,67 +415,40 @@ def _neighbours(T):
 
 
 @njit(**_JIT)
-def _degree3_edges(T):
-    """Rows (a, b, t1, t2, t3) for the edges a < b that exactly three tetrahedra share, ordered by (a, b), the
-    tetrahedra in the order of the edge's first, second, ... appearance (edge slot major, then tetrahedron)."""
-    m = T.shape[0]
-    cap = _hash_size(6 * m)
-    mask = cap - 1
-    ka = np.full(cap, -1, dtype=np.int64)
-    kb = np.empty(cap, dtype=np.int64)
-    cnt = np.zeros(cap, dtype=np.int64)
-    own = np.empty((cap, 3), dtype=np.int64)
-    pi = (0, 0, 0, 1, 1, 2)
-    pj = (1, 2, 3, 2, 3, 3)
-    for s in range(6):
-        for t in range(m):
-            x, y = T[t, pi[s]], T[t, pj[s]]
-            if x > y:
-                x, y = y, x
-            h = ((x * np.int64(73856093)) ^ (y * np.int64(19349663))) & mask
-            while ka[h] != -1 and not (ka[h] == x and kb[h] == y):
-                h = (h + 1) & mask
-            if ka[h] == -1:
-                ka[h], kb[h] = x, y
-            c = cnt[h]
-            if c < 3:
-                own[h, c] = t
-            cnt[h] = c + 1
-    k = 0
-    for h in range(cap):
-        if ka[h] >= 0 and cnt[h] == 3:
-            k += 1
-    out = np.empty((k, 5), dtype=np.int64)
-    k = 0
-    for h in range(cap):
-        if ka[h] >= 0 and cnt[h] == 3:
-            out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = ka[h], kb[h], own[h, 0], own[h, 1], own[h, 2]
-            k += 1
-    # by (a, b), as a sweep over sorted edges would give them (the flips' order)
-    key = np.empty(k, dtype=np.int64)
-    n = np.int64(T.max() + 1) if m else np.int64(1)
-    for j in range(k):
-        key[j] = out[j, 0] * n + out[j, 1]
-    return out[np.argsort(key)]
-
-
-@njit(**_JIT)
 def _incidence(T, n):
-    """CSR of the tetrahedra at each node (by a counting sort: each node's tetrahedra in increasing order)."""
+    """CSR of the live tetrahedra (T[t, 0] >= 0) at each node (by a counting sort: each node's tetrahedra in
+    increasing order)."""
     start = np.zeros(n + 1, dtype=np.int64)
     for t in range(T.shape[0]):
+        if T[t, 0] < 0:
+            continue
         for i in range(4):
             start[T[t, i] + 1] += 1
     for v in range(n):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
-    items = np.empty(4 * T.shape[0], dtype=np.int64)
+    items = np.empty(start[n], dtype=np.int64)
     for t in range(T.shape[0]):
+        if T[t, 0] < 0:
+            continue
         for i in range(4):
             v = T[t, i]
             items[fill[v]] = t
             fill[v] += 1
     return start, items
+
+
+@njit(**_JIT)
+def _fixed_nodes(T, nbr, reg, n):
+    """Nodes on a face without a neighbour or between regions: no flip changes those faces, so these stay."""
+    fixed = np.zeros(n, dtype=np.bool_)
+    for t in range(T.shape[0]):
+        for i in range(4):
+            u = nbr[t, i]
+            if u < 0 or reg[u] != reg[t]:
+                for j in range(3):
+                    fixed[T[t, FACE[i, j]]] = True
+    return fixed
 
 
 def improve(P, T, region, passes: int = 4, progress=None):
@@ -365,40 +459,31 @@ def improve(P, T, region, passes: int = 4, progress=None):
     st = SliverStats()
     q = qualities(P, T)
     st.min_dihedral_before = float(q.min()) if len(q) else 0.0
-    n = len(P)
+    n, m = len(P), len(T)
+    nbr = _neighbours(T)
+    free = ~_fixed_nodes(T, nbr, reg, n)
+    # room for the tetrahedra 2-3 flips add (each adds one; 3-2 flips free slots for them)
+    room = m // 2 + 16
+    T = np.vstack([T, np.full((room, 4), -1, dtype=np.int64)])
+    nbr = np.vstack([nbr, np.full((room, 4), -1, dtype=np.int64)])
+    reg = np.concatenate([reg, np.zeros(room, dtype=np.int64)])
+    q = np.concatenate([q, np.full(room, 180.0)])
+    dead = np.zeros(len(T), dtype=np.int64)
+    nt, nfree = m, 0
     for p in range(passes):
         if progress is not None:
             progress.update("sliver removal", p / passes)
-        made = 0
-        for _ in range(3):
-            m = len(T)
-            T2 = np.vstack([T, np.full((m // 2 + 1, 4), -1, dtype=np.int64)])
-            reg2 = np.concatenate([reg, np.zeros(m // 2 + 1, dtype=np.int64)])
-            q2 = np.concatenate([q, np.full(m // 2 + 1, 180.0)])
-            touched = np.zeros(len(T2), dtype=np.bool_)
-            nt, f23 = _flips23(P, T2, m, _neighbours(T), reg2, q2, touched, MARGIN, GOOD)
-            ring = _degree3_edges(T2[:nt])
-            f32 = _flips32(P, T2, ring, reg2, q2, touched, MARGIN, GOOD)
-            live = np.flatnonzero(T2[:nt, 0] >= 0)
-            T, reg, q = T2[live], reg2[live], q2[live]
-            st.flips23 += f23
-            st.flips32 += f32
-            made += f23 + f32
-            if f23 + f32 == 0:
-                break
-        nb = _neighbours(T)
-        boundary = nb < 0
-        fixed = np.zeros(n, dtype=np.bool_)
-        bt, bi = np.nonzero(boundary)
-        fixed[T[bt[:, None], FACE[bi]].ravel()] = True
-        # faces between regions are boundaries too
-        inter = (nb >= 0) & (reg[np.maximum(nb, 0)] != reg[:, None])
-        it, ii = np.nonzero(inter)
-        fixed[T[it[:, None], FACE[ii]].ravel()] = True
-        start, items = _incidence(T, n)
-        moves = _smooth(P, T, q, start, items, ~fixed, MARGIN, GOOD)
+        low = np.flatnonzero(q[:nt] < GOOD)
+        order = low[np.argsort(q[low], kind="stable")]
+        nt, nfree, f23, f32 = _flip_sweep(P, T, nbr, reg, q, nt, dead, nfree, order, MARGIN, GOOD, _PAIRS)
+        st.flips23 += f23
+        st.flips32 += f32
+        start, items = _incidence(T[:nt], n)
+        moves = _smooth(P, T, q, start, items, free, MARGIN, GOOD)
         st.moves += moves
-        if made == 0 and moves == 0:
+        if f23 + f32 == 0 and moves == 0:
             break
+    live = np.flatnonzero(T[:nt, 0] >= 0)
+    T, reg, q = T[live], reg[live], q[live]
     st.min_dihedral_after = float(q.min()) if len(q) else 0.0
     return T, reg, st
