@@ -341,3 +341,26 @@ def test_incremental_marks_equal_a_full_marking(name):
     assert np.array_equal(np.unique(faces, axis=0), np.unique(faces2, axis=0))
     assert np.array_equal(present, conf.present)
     assert present.all()  # recovered: every subsegment is a mesh edge
+
+
+@pytest.mark.parametrize("name", ["l_shape", "nested", "torus"])
+def test_incremental_regions_equal_a_full_flood(name):
+    """After the first classification only the tetrahedra free insertion made are flooded: after recovery and
+    refinement (surface splits in every round) a full flood must give every live tetrahedron the same region."""
+    from meshcore.tet.recover import Conforming
+    from meshcore.tet.refine import refine
+
+    s = {"l_shape": l_shape, "nested": nested, "torus": lambda: torus(nu=16, nv=8)}[name]()
+    conf = Conforming(s)
+    conf.recover()
+    conf.classify()
+    st = refine(conf, 1.4, None if name == "torus" else 0.5)
+    assert st.subfacet_splits > 0  # the incremental path ran on new surface points
+    tz = conf.tz
+    nt = tz.ctr[0]
+    alive = tz.tet[0: 4 * nt: 4] >= 0
+    region = tz.region[:nt].copy()
+    assert (region[alive] != -9).all()
+    conf._classified = False
+    conf.classify()
+    assert np.array_equal(region[alive], tz.region[:nt][alive])

@@ -72,7 +72,7 @@ from ..errors import MeshError
 from ..mesh import Mesh
 from ..predicates import orient3d
 from ..tri.delaunay import delaunay as delaunay_2d
-from .insertion import DUPLICATE, FACE, Tetrahedralisation
+from .insertion import DUPLICATE, FACE, UNKNOWN, Tetrahedralisation
 from .surface import closed_surface, triangles_of
 
 MAX_ROUNDS = 200
@@ -81,6 +81,7 @@ STUCK_ROUNDS = 12  # rounds the same input triangles may stay unrecovered
 _JIT = dict(cache=True, nogil=True)
 
 VERTEX, ON_EDGE, IN_FACET = 0, 1, 2
+VISITING = -10  # a tetrahedron on the stack of ``_flood_unknown``
 
 
 @njit(**_JIT)
@@ -328,6 +329,55 @@ def _flood(P, tet, adj, cons, nt, inf, T, flat):
                 best_o[comp[t]] = o
                 best_f[comp[t]] = f
     return comp, best_f, best_o
+
+
+@njit(**_JIT)
+def _flood_unknown(tet, adj, cons, region, flat, nt):
+    """Regions of the tetrahedra free insertion left unknown (UNKNOWN): each component of them (through
+    unmarked faces; flat tetrahedra are walls, region 0) takes the region of the known tetrahedra across its
+    unmarked border faces, which lie in the same component of a full flood.  False when a component has none
+    or two different ones (the caller then floods everything)."""
+    stack = np.empty(nt, dtype=np.int64)
+    members = np.empty(nt, dtype=np.int64)
+    for t0 in range(nt):
+        if tet[4 * t0] < 0 or region[t0] != UNKNOWN:
+            continue
+        if flat[t0]:
+            region[t0] = 0
+            continue
+        region[t0] = VISITING
+        stack[0] = t0
+        top = 1
+        nm = 0
+        lab = UNKNOWN
+        while top:
+            top -= 1
+            t = stack[top]
+            members[nm] = t
+            nm += 1
+            for i in range(4):
+                if cons[4 * t + i] >= 0:
+                    continue
+                u = adj[4 * t + i] >> 2
+                r = region[u]
+                if r == VISITING:
+                    continue
+                if flat[u]:
+                    region[u] = 0
+                    continue
+                if r == UNKNOWN:
+                    region[u] = VISITING
+                    stack[top] = u
+                    top += 1
+                elif lab == UNKNOWN:
+                    lab = r
+                elif lab != r:
+                    return False
+        if lab == UNKNOWN:
+            return False
+        for j in range(nm):
+            region[members[j]] = lab
+    return True
 
 
 def _coplanar_pairs(P, T, E, edge_tri, tol):
@@ -581,6 +631,7 @@ class Conforming:
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
+        self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
     def _label(self, ids, kind, ident):
@@ -878,9 +929,15 @@ class Conforming:
 
     # -- classification ----------------------------------------------------------------------
     def classify(self):
-        """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region."""
+        """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region.  After
+        the first call only the tetrahedra free insertion made since (region UNKNOWN) are flooded: the others
+        keep their place, hence their region, and the marked faces bound the same regions again once the
+        boundary is recovered (``_flood_unknown``; everything is flooded again when that cannot decide)."""
         tz = self.tz
         nt = tz.ctr[0]
+        if self._classified and _flood_unknown(tz.tet, tz.adj, tz.cons, tz.region, self.flat, nt):
+            return tz.region[:nt]
+        self._classified = True
         comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T, self.flat)
         s = self.surface
         shell = self.shell_of[np.maximum(best_f, 0)]
