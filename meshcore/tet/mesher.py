@@ -115,8 +115,8 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points,
                 gabriel=gabriel)
     times["refine"] = time.perf_counter() - t
-    T, _, reg = conf.material()
-    tri, facet = conf.boundary()
+    T, slots, reg = conf.material()
+    tri, facet = conf.boundary(slots)
     P = conf.tz.P[: conf.tz.n].copy()
     t = time.perf_counter()
     if improve:
@@ -142,7 +142,7 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     point_entity[tri.ravel(), 1] = np.repeat(face_entity, 3)
     mesh = Mesh(points, [CellBlock("tetra", T, reg.astype(np.int32)),
                          CellBlock("triangle", tri, face_entity.astype(np.int32))], point_entity=point_entity)
-    dmax = _max_dihedral(points, T)
+    dmax = slivers.max_dihedral(points, T)
     progress.update("done", 1.0)
     report = DelaunayReport(
         input_vertices=conf.n0, input_triangles=len(conf.T), surface_steiner=conf.steiner_surface,
@@ -151,9 +151,3 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface, times=times)
     return mesh, report
-
-
-def _max_dihedral(P, T):
-    from .stuffing import _dihedral_range
-
-    return float(_dihedral_range(P, T)[1]) if len(T) else 0.0

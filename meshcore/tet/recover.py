@@ -959,10 +959,12 @@ class Conforming:
         keep = reg > 0
         return T[keep], slots[keep], reg[keep]
 
-    def boundary(self):
-        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets)."""
+    def boundary(self, slots=None):
+        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets).
+        ``slots``: the material's slots when known (``material()``)."""
         tz = self.tz
-        _, slots, _ = self.material()
+        if slots is None:
+            _, slots, _ = self.material()
         s4 = (4 * slots[:, None] + np.arange(4)).ravel()
         f = tz.cons[s4]
         nb = tz.adj[s4] >> 2

@@ -98,6 +98,21 @@ def min_dihedral(P, a, b, c, d):
 
 
 @njit(**_JIT)
+def max_dihedral(P, T):
+    """The largest dihedral angle (degrees) over tetrahedra T: 180 less the angle between the outward normals
+    whose dot product is largest (one arccos in all)."""
+    cs = -1.0
+    for t in range(T.shape[0]):
+        a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
+        n0, n1, n2, n3 = _unit_normal(P, b, c, d), _unit_normal(P, a, d, c), _unit_normal(P, a, b, d), \
+            _unit_normal(P, a, c, b)
+        if not (n0[3] and n1[3] and n2[3] and n3[3]):
+            return 180.0
+        cs = max(cs, _cos(n0, n1), _cos(n0, n2), _cos(n0, n3), _cos(n1, n2), _cos(n1, n3), _cos(n2, n3))
+    return 180.0 - np.degrees(np.arccos(min(1.0, max(-1.0, cs)))) if T.shape[0] else 0.0
+
+
+@njit(**_JIT)
 def qualities(P, T):
     q = np.empty(T.shape[0])
     for t in range(T.shape[0]):
