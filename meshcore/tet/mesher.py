@@ -120,7 +120,11 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     P = conf.tz.P[: conf.tz.n].copy()
     t = time.perf_counter()
     if improve:
-        T, reg, sv = slivers.improve(P, T, reg, progress=progress.span(0.8, 0.98, "improvement"))
+        # the face adjacency is the tetrahedralisation's, restricted to the material
+        row = np.full(len(conf.tz.region), -1, dtype=np.int64)
+        row[slots] = np.arange(len(slots))
+        nbr = row[conf.tz.adj[4 * slots[:, None] + np.arange(4)] >> 2]
+        T, reg, sv = slivers.improve(P, T, reg, progress=progress.span(0.8, 0.98, "improvement"), nbr=nbr)
     else:
         q = slivers.qualities(P, T)
         sv = slivers.SliverStats(min_dihedral_before=float(q.min()), min_dihedral_after=float(q.min()))

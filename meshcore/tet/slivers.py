@@ -338,16 +338,25 @@ def _flip_sweep(P, T, nbr, reg, q, nt, free, nfree, order, margin, good, pairs):
 
 
 @njit(**_JIT)
-def _smooth(P, T, q, start, items, free, margin, good):
-    """One Gauss-Seidel pass of guarded Laplacian moves of the free nodes; returns the moves made."""
+def _smooth(P, T, q, start, items, free, margin, good, tried):
+    """One Gauss-Seidel pass of guarded Laplacian moves of the free nodes; returns the moves made.  A step is
+    given up at the first tetrahedron around the node that would not beat the old smallest angle or would
+    not be positive.  ``tried[v]``: the sum of the qualities around v when a move of v last failed (NaN
+    before): a node whose tetrahedra are all as they were fails again, so it is not tried."""
     moves = 0
+    deg = 0
+    for v in range(free.shape[0]):
+        deg = max(deg, start[v + 1] - start[v])
+    qnew = np.empty(max(deg, 1))
     for v in range(free.shape[0]):
         if not free[v] or start[v + 1] == start[v]:
             continue
         old = 180.0
+        sig = 0.0
         for j in range(start[v], start[v + 1]):
             old = min(old, q[items[j]])
-        if old >= good:
+            sig += q[items[j]]
+        if old >= good or sig == tried[v]:
             continue
         # the mean of the other vertices of the tetrahedra around v (a neighbour counts once per tetrahedron)
         cx = cy = cz = 0.0
@@ -364,27 +373,30 @@ def _smooth(P, T, q, start, items, free, margin, good):
         cx, cy, cz = cx / k, cy / k, cz / k
         x0, y0, z0 = P[v, 0], P[v, 1], P[v, 2]
         step = 1.0
+        moved = False
         for _ in range(3):
             P[v, 0] = x0 + step * (cx - x0)
             P[v, 1] = y0 + step * (cy - y0)
             P[v, 2] = z0 + step * (cz - z0)
             ok = True
-            new = 180.0
             for j in range(start[v], start[v + 1]):
                 t = items[j]
-                if not _positive(P, T[t, 0], T[t, 1], T[t, 2], T[t, 3]):
+                a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
+                qt = min_dihedral(P, a, b, c, d)
+                if qt <= old + margin or not _positive(P, a, b, c, d):
                     ok = False
                     break
-                new = min(new, min_dihedral(P, T[t, 0], T[t, 1], T[t, 2], T[t, 3]))
-            if ok and new > old + margin:
+                qnew[j - start[v]] = qt
+            if ok:
                 for j in range(start[v], start[v + 1]):
-                    t = items[j]
-                    q[t] = min_dihedral(P, T[t, 0], T[t, 1], T[t, 2], T[t, 3])
+                    q[items[j]] = qnew[j - start[v]]
                 moves += 1
+                moved = True
                 break
             step *= 0.5
-        else:
+        if not moved:
             P[v, 0], P[v, 1], P[v, 2] = x0, y0, z0
+            tried[v] = sig
     return moves
 
 
@@ -466,16 +478,17 @@ def _fixed_nodes(T, nbr, reg, n):
     return fixed
 
 
-def improve(P, T, region, passes: int = 4, progress=None):
+def improve(P, T, region, passes: int = 4, progress=None, nbr=None):
     """Flips and smoothing of the tetrahedra T (VTK-positive) of points P (moved in place); see the module
-    docstring.  Returns (T, region, SliverStats)."""
+    docstring.  ``nbr``: the row across each face (-1 on the boundary) when the caller knows it, else it is
+    found by hashing the faces.  Returns (T, region, SliverStats)."""
     T = np.ascontiguousarray(T, dtype=np.int64)
     reg = np.ascontiguousarray(region, dtype=np.int64)
     st = SliverStats()
     q = qualities(P, T)
     st.min_dihedral_before = float(q.min()) if len(q) else 0.0
     n, m = len(P), len(T)
-    nbr = _neighbours(T)
+    nbr = _neighbours(T) if nbr is None else np.ascontiguousarray(nbr, dtype=np.int64)
     free = ~_fixed_nodes(T, nbr, reg, n)
     # room for the tetrahedra 2-3 flips add (each adds one; 3-2 flips free slots for them)
     room = m // 2 + 16
@@ -484,6 +497,7 @@ def improve(P, T, region, passes: int = 4, progress=None):
     reg = np.concatenate([reg, np.zeros(room, dtype=np.int64)])
     q = np.concatenate([q, np.full(room, 180.0)])
     dead = np.zeros(len(T), dtype=np.int64)
+    tried = np.full(n, np.nan)
     nt, nfree = m, 0
     for p in range(passes):
         if progress is not None:
@@ -494,7 +508,7 @@ def improve(P, T, region, passes: int = 4, progress=None):
         st.flips23 += f23
         st.flips32 += f32
         start, items = _incidence(T[:nt], n)
-        moves = _smooth(P, T, q, start, items, free, MARGIN, GOOD)
+        moves = _smooth(P, T, q, start, items, free, MARGIN, GOOD, tried)
         st.moves += moves
         if f23 + f32 == 0 and moves == 0:
             break
