@@ -294,17 +294,28 @@ _PAIRS = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]], dtype=np.int
 
 
 @njit(**_JIT)
-def _flip_sweep(P, T, nbr, reg, q, nt, free, nfree, order, margin, good, pairs):
+def _flip_sweep(P, T, nbr, reg, q, nt, free, nfree, order, margin, good, pairs, tried):
     """One sweep of 2-3 and 3-2 flips over the tetrahedra ``order`` (those below ``good``, worst first): at
     each, of the flips of its faces and of its edges of degree three the one giving the largest smallest
     angle is made, and the tetrahedron now in its slot is tried again (every flip raises the smallest angle
     of what it replaces, so the sweep ends).  New tetrahedra take dead slots from ``free`` first, then rows
-    past nt.  Returns (nt, nfree, 2-3 flips, 3-2 flips)."""
+    past nt.  Every flip at t involves only t and its face neighbours (a degree-3 ring is t and two of
+    them): ``tried[t]`` keeps their qualities' sum and slots' sum when no flip helped (NaN before), and t is
+    not tried again while both are the same.  Returns (nt, nfree, 2-3 flips, 3-2 flips)."""
     f23 = 0
     f32 = 0
     for j in range(order.shape[0]):
         t = order[j]
         while T[t, 0] >= 0 and q[t] < good:
+            sq = q[t]
+            sn = 0.0
+            for i in range(4):
+                u = nbr[t, i]
+                sn += u
+                if u >= 0:
+                    sq += q[u]
+            if sq == tried[t, 0] and sn == tried[t, 1]:
+                break
             best, bi, bk, b2, b3 = -1.0, -1, -1, -1, -1
             room = nfree > 0 or nt < T.shape[0]
             s = free[nfree - 1] if nfree > 0 else nt
@@ -321,6 +332,7 @@ def _flip_sweep(P, T, nbr, reg, q, nt, free, nfree, order, margin, good, pairs):
                 if v > best:
                     best, bi, bk, b2, b3 = v, -1, k, t2, t3
             if best < 0.0:
+                tried[t, 0], tried[t, 1] = sq, sn
                 break
             if bk < 0:
                 _flip23(P, T, nbr, reg, q, t, bi, s, margin, True)
@@ -498,13 +510,15 @@ def improve(P, T, region, passes: int = 4, progress=None, nbr=None):
     q = np.concatenate([q, np.full(room, 180.0)])
     dead = np.zeros(len(T), dtype=np.int64)
     tried = np.full(n, np.nan)
+    tried_flip = np.full((len(T), 2), np.nan)
     nt, nfree = m, 0
     for p in range(passes):
         if progress is not None:
             progress.update("sliver removal", p / passes)
         low = np.flatnonzero(q[:nt] < GOOD)
         order = low[np.argsort(q[low], kind="stable")]
-        nt, nfree, f23, f32 = _flip_sweep(P, T, nbr, reg, q, nt, dead, nfree, order, MARGIN, GOOD, _PAIRS)
+        nt, nfree, f23, f32 = _flip_sweep(P, T, nbr, reg, q, nt, dead, nfree, order, MARGIN, GOOD, _PAIRS,
+                                          tried_flip)
         st.flips23 += f23
         st.flips32 += f32
         start, items = _incidence(T[:nt], n)
