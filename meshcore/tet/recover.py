@@ -106,9 +106,15 @@ def _on_edge(x, e, kind, ident, E):
 @njit(**_JIT)
 def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
     """The input triangle that face (u, v, w) lies in, by the labels of its vertices, or -1."""
-    k = kind[u]
-    if k < 0 or kind[v] < 0 or kind[w] < 0:
+    if kind[u] < 0 or kind[v] < 0 or kind[w] < 0:
         return -1
+    # candidates from the most specific label: a point inside a facet names one triangle, one on an edge two,
+    # an input vertex all of its own
+    if kind[v] > kind[u] and kind[v] >= kind[w]:
+        u, v = v, u
+    elif kind[w] > kind[u]:
+        u, w = w, u
+    k = kind[u]
     if k == 2:
         lo, hi, src = 0, 1, 0
     elif k == 1:
@@ -124,6 +130,8 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
             f = vt_items[j]
         if not (_belongs(v, f, kind, ident, T, tri_e) and _belongs(w, f, kind, ident, T, tri_e)):
             continue
+        if k == 2:  # a point inside the facet is on none of its edges
+            return f
         flat = False
         for s in range(3):
             e = tri_e[f, s]
