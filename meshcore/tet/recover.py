@@ -228,7 +228,7 @@ def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_s
             for i in range(4):
                 cons[4 * t + i] = -1
             continue
-        if not ghost:
+        if not ghost and inner == 0:  # a point off the surface lies in no plane of the input
             flat[t] = _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items)
         for i in range(4):
             a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
