@@ -84,7 +84,7 @@ VERTEX, ON_EDGE, IN_FACET = 0, 1, 2
 VISITING = -10  # a tetrahedron on the stack of ``_flood_unknown``
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _belongs(x, f, kind, ident, T, tri_e):
     k = kind[x]
     if k == 0:
@@ -95,7 +95,7 @@ def _belongs(x, f, kind, ident, T, tri_e):
     return k == 2 and ident[x] == f
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _on_edge(x, e, kind, ident, E):
     k = kind[x]
     if k == 0:
@@ -103,7 +103,7 @@ def _on_edge(x, e, kind, ident, E):
     return k == 1 and ident[x] == e
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
     """The input triangle that face (u, v, w) lies in, by the labels of its vertices, or -1."""
     if kind[u] < 0 or kind[v] < 0 or kind[w] < 0:
@@ -142,7 +142,7 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
     return -1
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _in_group(x, g, kind, ident, group, edge_tri, vt_start, vt_items):
     k = kind[x]
     if k == 2:
@@ -156,7 +156,7 @@ def _in_group(x, g, kind, ident, group, edge_tri, vt_start, vt_items):
     return False
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items):
     """True when all four vertices of t lie in one plane of the input (a group of coplanar input triangles):
     such a tetrahedron is flat up to the rounding of Steiner points."""
