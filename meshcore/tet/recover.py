@@ -72,7 +72,7 @@ from ..errors import MeshError
 from ..mesh import Mesh
 from ..predicates import orient3d
 from ..tri.delaunay import delaunay as delaunay_2d
-from .insertion import DUPLICATE, FACE, Tetrahedralisation
+from .insertion import DUPLICATE, FACE, UNKNOWN, Tetrahedralisation
 from .surface import closed_surface, triangles_of
 
 MAX_ROUNDS = 200
@@ -81,9 +81,10 @@ STUCK_ROUNDS = 12  # rounds the same input triangles may stay unrecovered
 _JIT = dict(cache=True, nogil=True)
 
 VERTEX, ON_EDGE, IN_FACET = 0, 1, 2
+VISITING = -10  # a tetrahedron on the stack of ``_flood_unknown``
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _belongs(x, f, kind, ident, T, tri_e):
     k = kind[x]
     if k == 0:
@@ -94,7 +95,7 @@ def _belongs(x, f, kind, ident, T, tri_e):
     return k == 2 and ident[x] == f
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _on_edge(x, e, kind, ident, E):
     k = kind[x]
     if k == 0:
@@ -102,12 +103,18 @@ def _on_edge(x, e, kind, ident, E):
     return k == 1 and ident[x] == e
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
     """The input triangle that face (u, v, w) lies in, by the labels of its vertices, or -1."""
-    k = kind[u]
-    if k < 0 or kind[v] < 0 or kind[w] < 0:
+    if kind[u] < 0 or kind[v] < 0 or kind[w] < 0:
         return -1
+    # candidates from the most specific label: a point inside a facet names one triangle, one on an edge two,
+    # an input vertex all of its own
+    if kind[v] > kind[u] and kind[v] >= kind[w]:
+        u, v = v, u
+    elif kind[w] > kind[u]:
+        u, w = w, u
+    k = kind[u]
     if k == 2:
         lo, hi, src = 0, 1, 0
     elif k == 1:
@@ -123,6 +130,8 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
             f = vt_items[j]
         if not (_belongs(v, f, kind, ident, T, tri_e) and _belongs(w, f, kind, ident, T, tri_e)):
             continue
+        if k == 2:  # a point inside the facet is on none of its edges
+            return f
         flat = False
         for s in range(3):
             e = tri_e[f, s]
@@ -133,7 +142,7 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
     return -1
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _in_group(x, g, kind, ident, group, edge_tri, vt_start, vt_items):
     k = kind[x]
     if k == 2:
@@ -147,7 +156,7 @@ def _in_group(x, g, kind, ident, group, edge_tri, vt_start, vt_items):
     return False
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items):
     """True when all four vertices of t lie in one plane of the input (a group of coplanar input triangles):
     such a tetrahedron is flat up to the rounding of Steiner points."""
@@ -219,7 +228,7 @@ def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_s
             for i in range(4):
                 cons[4 * t + i] = -1
             continue
-        if not ghost:
+        if not ghost and inner == 0:  # a point off the surface lies in no plane of the input
             flat[t] = _is_flat(tet, t, kind, ident, group, edge_tri, vt_start, vt_items)
         for i in range(4):
             a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
@@ -328,6 +337,55 @@ def _flood(P, tet, adj, cons, nt, inf, T, flat):
                 best_o[comp[t]] = o
                 best_f[comp[t]] = f
     return comp, best_f, best_o
+
+
+@njit(**_JIT)
+def _flood_unknown(tet, adj, cons, region, flat, nt):
+    """Regions of the tetrahedra free insertion left unknown (UNKNOWN): each component of them (through
+    unmarked faces; flat tetrahedra are walls, region 0) takes the region of the known tetrahedra across its
+    unmarked border faces, which lie in the same component of a full flood.  False when a component has none
+    or two different ones (the caller then floods everything)."""
+    stack = np.empty(nt, dtype=np.int64)
+    members = np.empty(nt, dtype=np.int64)
+    for t0 in range(nt):
+        if tet[4 * t0] < 0 or region[t0] != UNKNOWN:
+            continue
+        if flat[t0]:
+            region[t0] = 0
+            continue
+        region[t0] = VISITING
+        stack[0] = t0
+        top = 1
+        nm = 0
+        lab = UNKNOWN
+        while top:
+            top -= 1
+            t = stack[top]
+            members[nm] = t
+            nm += 1
+            for i in range(4):
+                if cons[4 * t + i] >= 0:
+                    continue
+                u = adj[4 * t + i] >> 2
+                r = region[u]
+                if r == VISITING:
+                    continue
+                if flat[u]:
+                    region[u] = 0
+                    continue
+                if r == UNKNOWN:
+                    region[u] = VISITING
+                    stack[top] = u
+                    top += 1
+                elif lab == UNKNOWN:
+                    lab = r
+                elif lab != r:
+                    return False
+        if lab == UNKNOWN:
+            return False
+        for j in range(nm):
+            region[members[j]] = lab
+    return True
 
 
 def _coplanar_pairs(P, T, E, edge_tri, tol):
@@ -581,6 +639,7 @@ class Conforming:
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
+        self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
     def _label(self, ids, kind, ident):
@@ -878,9 +937,15 @@ class Conforming:
 
     # -- classification ----------------------------------------------------------------------
     def classify(self):
-        """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region."""
+        """Region labels of the live tetrahedra (tz.region): 0 outside, -1 cavity, > 0 material region.  After
+        the first call only the tetrahedra free insertion made since (region UNKNOWN) are flooded: the others
+        keep their place, hence their region, and the marked faces bound the same regions again once the
+        boundary is recovered (``_flood_unknown``; everything is flooded again when that cannot decide)."""
         tz = self.tz
         nt = tz.ctr[0]
+        if self._classified and _flood_unknown(tz.tet, tz.adj, tz.cons, tz.region, self.flat, nt):
+            return tz.region[:nt]
+        self._classified = True
         comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T, self.flat)
         s = self.surface
         shell = self.shell_of[np.maximum(best_f, 0)]
@@ -902,10 +967,12 @@ class Conforming:
         keep = reg > 0
         return T[keep], slots[keep], reg[keep]
 
-    def boundary(self):
-        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets)."""
+    def boundary(self, slots=None):
+        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets).
+        ``slots``: the material's slots when known (``material()``)."""
         tz = self.tz
-        _, slots, _ = self.material()
+        if slots is None:
+            _, slots, _ = self.material()
         s4 = (4 * slots[:, None] + np.arange(4)).ravel()
         f = tz.cons[s4]
         nb = tz.adj[s4] >> 2
