@@ -208,6 +208,24 @@ class PlanarDomain:
 
     # -- construction --------------------------------------------------------------------
 
+    def with_split_segments(self, points, segments, segment_markers, point_markers=None) -> "PlanarDomain":
+        """This domain with its segments cut into ``segments`` at new points appended to ``points`` (on the
+        segments): holes and regions kept.  The graph is checked again (finite points, indices, no
+        zero-length piece), the closed chains are not: cutting a segment at points on it closes every
+        chain it closed.  For the boundary discretisation, where the full check cost more than the cut."""
+        out = object.__new__(PlanarDomain)
+        out.points = _as_array(points, np.float64, 2, "domain's points (x, y)")
+        out.segments = _as_array(segments, np.int64, 2, "segments (pairs of point indices)")
+        out.segment_markers = _as_array(segment_markers, np.int32, None, "segment markers")
+        out.holes, out.regions = self.holes, self.regions
+        out.point_markers = (None if point_markers is None
+                             else _as_array(point_markers, np.int32, None, "point markers"))
+        out.validate_graph()
+        if len(out.segment_markers) != len(out.segments) or (
+                out.point_markers is not None and len(out.point_markers) != len(out.points)):
+            raise MeshError("The cut domain's markers do not match its segments or points (an internal error).")
+        return out
+
     @classmethod
     def from_loops(cls, loops, holes=None, regions=None, markers=None, points=None) -> "PlanarDomain":
         """A domain bounded by closed polylines.

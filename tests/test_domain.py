@@ -330,3 +330,20 @@ def test_triangles_example_details():
     assert box.point_markers[3] == 33 and box.segment_markers.tolist() == [5, 0, 0, 10, 0]
     la = read_poly(path / "la.poly")  # regions written as x y area: attribute and bound the same
     assert la.regions[0].tolist() == [6, -0.2, 0.05, 0.05]
+
+
+def test_with_split_segments_is_the_full_constructor_less_the_cycle_check():
+    # the boundary discretisation builds its domain this way; it must equal the validated construction
+    from meshcore.tri.boundary import discretise
+
+    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    d = PlanarDomain.from_loops([sq, 0.25 + 0.5 * sq], regions=[[0.1, 0.1, 3.0, 0.01]])
+    d.point_markers = np.arange(len(d.points), dtype=np.int32)
+    cut = discretise(d, lambda p: np.full(len(p), 0.1))
+    full = PlanarDomain(cut.points, cut.segments, cut.segment_markers, d.holes, d.regions, cut.point_markers)
+    for name in ("points", "segments", "segment_markers", "holes", "regions", "point_markers"):
+        assert np.array_equal(getattr(cut, name), getattr(full, name)), name
+    assert len(cut.segments) == 40 + 20
+    with pytest.raises(MeshError, match="zero length"):  # the graph check still runs
+        d.with_split_segments(cut.points, np.vstack([cut.segments, [[3, 3]]]),
+                              np.append(cut.segment_markers, 1), cut.point_markers)

@@ -59,7 +59,7 @@ def discretise(domain: PlanarDomain, size, parents: bool = False):
     point_markers = None
     if domain.point_markers is not None:
         point_markers = np.concatenate([domain.point_markers, np.repeat(domain.segment_markers, pieces - 1)])
-    out = PlanarDomain(np.vstack([p, new_pts]), segs, markers, domain.holes, domain.regions, point_markers)
+    out = domain.with_split_segments(np.vstack([p, new_pts]), segs, markers, point_markers)
     return (out, seg_of_piece) if parents else out
 
 
