@@ -870,6 +870,14 @@ def _fast(name, t, points, cells, normal=None, out=None):
     return out
 
 
+def measure_cells(name: str, cell_type: str, points, cells) -> np.ndarray:
+    """``measure`` for one block's cells as arrays, through its numba kernel (a metric of ``_FAST``): for a
+    method that holds its elements' arrays and reports on them, without the Mesh's bookkeeping."""
+    if name not in _FAST.get(cell_type, ()):
+        raise MeshError(f"'{name}' of {cell_type} cells has no kernel; use measure.")
+    return _fast(name, cell_type, np.ascontiguousarray(points, dtype=np.float64), cells)
+
+
 def _block_sizes(t, points, cells):
     """_element_size of a block, through the kernels' |area| or |volume| where there is one."""
     if t not in _FAST_SIZE:

@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from meshcore import Mesh
+from meshcore import Mesh, MeshError
 from meshcore import quality as q
 from meshes import hex_grid, quad_grid, tet_grid, tri_grid
 
@@ -107,6 +107,9 @@ def test_kernels_read_shared_nodes_through_the_connectivity(mesh):
     b = mesh.cells[mesh.element_blocks()[0]]
     for name in q._FAST[b.type]:
         assert_same(q.measure(mesh, name), q.METRICS[name].kernel(b.type, mesh.points[b.data], None), name)
+        assert_same(q.measure_cells(name, b.type, mesh.points, b.data), q.measure(mesh, name), name)
+    with pytest.raises(MeshError, match="no kernel"):
+        q.measure_cells("valence", b.type, mesh.points, b.data)
 
 
 def test_importing_quality_imports_no_numba():

@@ -1106,8 +1106,9 @@ def aft(domain: PlanarDomain, size=None, min_angle=None, max_area=None, keep_bou
     t3 = time.perf_counter()
     from .. import quality
 
-    ang = quality.measure(mesh, "min_angle")
-    rr = quality.measure(mesh, "radius_ratio")
+    T = mesh.cells_of("triangle")
+    ang = quality.measure_cells("min_angle", "triangle", mesh.points, T)
+    rr = quality.measure_cells("radius_ratio", "triangle", mesh.points, T)
     smallest = float(ang.min()) if len(ang) else 0.0
     violations = 0 if min_angle is None else int(np.count_nonzero(ang < float(min_angle)))
     above = len(area_excess(mesh, domain, max_area))
