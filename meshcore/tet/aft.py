@@ -85,6 +85,9 @@ class AFTReport:
     flips23: int
     flips32: int
     moves: int
+    recones: int = 0            # cavities re-coned from one of their vertices (tet.improve)
+    max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
+    inserted: int = 0           # interior nodes added to split slivers (tet.improve)
     times: dict = field(default_factory=dict)
 
     @property
@@ -103,7 +106,8 @@ class AFTReport:
             f"{self.front_tetrahedra:,} tetrahedra from the front; {closed}.",
             f"Dihedral angles {self.min_dihedral:.2f} to {self.max_dihedral:.2f} degrees (smallest "
             f"{self.min_dihedral_before:.2f} before {self.flips23:,} 2-3 flips, {self.flips32:,} 3-2 flips and "
-            f"{self.moves:,} node moves).",
+            f"{self.moves:,} node moves; {self.recones:,} cavities re-coned, {self.max_min_moves:,} max-min moves, "
+            f"{self.inserted:,} nodes inserted).",
         ]
 
 
@@ -358,6 +362,15 @@ def _size_field(P0, T, E_len, size, lo, hi):
     return origin, g, dims, hsz, f"graded from the surface ({hv.min():.4g} to {hv.max():.4g} on it, growth {GRADE})"
 
 
+def _compact(P, T, n0):
+    """Drop the nodes past the input's that no tetrahedron uses (the input's come first, in their order)."""
+    keep = np.zeros(len(P), dtype=np.bool_)
+    keep[T.ravel()] = True
+    keep[:n0] = True
+    ren = np.cumsum(keep) - 1
+    return np.ascontiguousarray(P[keep]), ren[T]
+
+
 def _entities(mesh):
     parts = []
     for b in mesh.cells:
@@ -501,20 +514,27 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     Tt = np.ascontiguousarray(fs.T[: fs.nt])
     certify(P, Tt, boundary)
     reg = _regions(Tt, boundary, len(P), surf, shell_of)
-    # compact the nodes: the input's first, in their order
-    keep = np.zeros(len(P), dtype=np.bool_)
-    keep[Tt.ravel()] = True
-    keep[:n0] = True
-    ren = np.cumsum(keep) - 1
-    P = np.ascontiguousarray(P[keep])
-    Tt = ren[Tt]
+    P, Tt = _compact(P, Tt, n0)
     times["certify"] = time.perf_counter() - t
 
     t = time.perf_counter()
     from . import slivers
 
+    cs = None
     if improve:
-        Tt, reg, sv = slivers.improve(P, Tt, reg, progress=progress.span(0.86, 0.98, "improvement"))
+        from .improve import improve_cavities
+
+        Tt, reg, sv = slivers.improve(P, Tt, reg, progress=progress.span(0.86, 0.9, "improvement"))
+        progress.update("cavity improvement", 0.9)
+        fixed = np.zeros(len(P), dtype=np.bool_)
+        fixed[:n0] = True  # the input's nodes: the boundary, never moved
+        P, Tt, reg, cs = improve_cavities(P, Tt, reg, fixed)
+        Tt, reg, sv2 = slivers.improve(P, Tt, reg, progress=progress.span(0.96, 0.98, "improvement"))
+        sv.flips23 += sv2.flips23
+        sv.flips32 += sv2.flips32
+        sv.moves += sv2.moves
+        sv.min_dihedral_after = sv2.min_dihedral_after
+        P, Tt = _compact(P, Tt, n0)
         certify(P, Tt, boundary)
     else:
         q = slivers.qualities(P, Tt)
@@ -539,7 +559,9 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
         star_pockets=star, delaunay_pockets=dela, grown_layers=layers, size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
-        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, times=times)
+        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
+        recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
+        times=times)
     return mesh, report
 
 
