@@ -67,9 +67,10 @@ def _o3(P, a, b, c, d):
 
 
 @njit(**_JIT)
-def cone_min(P, F, x):
+def cone_min(P, F, x, floor=-np.inf):
     """The smallest dihedral angle (degrees) of the cone from node x over faces F (those through x skipped),
-    or -1 when one of its tetrahedra is not positive (exact orient3d)."""
+    or -1 when one of its tetrahedra is not positive (exact orient3d).  It may stop early with any value at
+    most ``floor`` once the answer is known to be at most ``floor``."""
     lo = 180.0
     for i in range(F.shape[0]):
         a, b, c = F[i, 0], F[i, 1], F[i, 2]
@@ -78,6 +79,8 @@ def cone_min(P, F, x):
         if not _o3(P, a, b, c, x) > 0.0:
             return -1.0
         lo = min(lo, min_dihedral(P, a, b, c, x))
+        if lo <= floor:
+            return lo
     return lo
 
 
@@ -100,8 +103,8 @@ def _height(P, F, x):
 
 
 @njit(**_JIT)
-def _objective(P, F, x):
-    q = cone_min(P, F, x)
+def _objective(P, F, x, floor):
+    q = cone_min(P, F, x, floor)
     if q >= 0.0:
         return q
     return -1000.0 + min(_height(P, F, x), 0.0)
@@ -112,13 +115,13 @@ def climb(P, F, x, step, iters, D):
     """Compass search from P[x] (moved in place) maximising the cone's smallest dihedral angle; outside the
     kernel of F the objective is the smallest signed distance to F's planes (minus 1000), so the search enters
     the kernel first.  Returns the cone's smallest angle at the end (-1 when not in the kernel)."""
-    best = _objective(P, F, x)
+    best = _objective(P, F, x, -np.inf)
     x0, y0, z0 = P[x, 0], P[x, 1], P[x, 2]
     for _ in range(iters):
         bx, by, bz, bv = x0, y0, z0, best
         for d in range(D.shape[0]):
             P[x, 0], P[x, 1], P[x, 2] = x0 + step * D[d, 0], y0 + step * D[d, 1], z0 + step * D[d, 2]
-            v = _objective(P, F, x)
+            v = _objective(P, F, x, bv)
             if v > bv:
                 bx, by, bz, bv = P[x, 0], P[x, 1], P[x, 2], v
         if bv > best:
@@ -129,6 +132,79 @@ def climb(P, F, x, step, iters, D):
                 break
     P[x, 0], P[x, 1], P[x, 2] = x0, y0, z0
     return cone_min(P, F, x)
+
+
+@njit(**_JIT)
+def _cavity_faces(T, cav):
+    """The faces of the tetrahedra ``cav`` (rows of T, VTK-positive) used once, with the cavity on their
+    positive side."""
+    k = cav.shape[0]
+    F = np.empty((4 * k, 3), dtype=np.int64)
+    S = np.empty((4 * k, 3), dtype=np.int64)
+    for r in range(k):
+        t = cav[r]
+        for i in range(4):
+            x, y, z = T[t, FACE[i, 0]], T[t, FACE[i, 1]], T[t, FACE[i, 2]]
+            F[4 * r + i, 0], F[4 * r + i, 1], F[4 * r + i, 2] = x, y, z
+            if x > y:
+                x, y = y, x
+            if y > z:
+                y, z = z, y
+            if x > y:
+                x, y = y, x
+            S[4 * r + i, 0], S[4 * r + i, 1], S[4 * r + i, 2] = x, y, z
+    once = np.ones(4 * k, dtype=np.bool_)
+    for i in range(4 * k):
+        if not once[i]:
+            continue
+        for j in range(i + 1, 4 * k):
+            if S[i, 0] == S[j, 0] and S[i, 1] == S[j, 1] and S[i, 2] == S[j, 2]:
+                once[i] = False
+                once[j] = False
+                break
+    return F[once]
+
+
+@njit(**_JIT)
+def _best(P, T, cav, free, insert, x, D, old, margin, gain):
+    """The best re-coning of cavity ``cav``: (smallest angle, kind, apex, boundary faces); kind 0 none, 1 from
+    a vertex of the cavity, 2 from the new point P[x] (placed by ``climb``, from the free node ``free`` when
+    it is >= 0: then the cavity is its ball, else from the centroid of the cavity's vertices)."""
+    F = _cavity_faces(T, cav)
+    verts = np.unique(F)
+    best = old + margin
+    kind = 0
+    apex = -1
+    for v in verts:
+        if v == free:
+            continue
+        s = cone_min(P, F, v, best)
+        if s > best:
+            best, kind, apex = s, 1, v
+    if free >= 0 or insert:
+        h = 0.0
+        for i in range(F.shape[0]):
+            a, b = F[i, 0], F[i, 1]
+            h += np.sqrt((P[a, 0] - P[b, 0]) ** 2 + (P[a, 1] - P[b, 1]) ** 2 + (P[a, 2] - P[b, 2]) ** 2)
+        h /= F.shape[0]
+        if free >= 0:
+            P[x, 0], P[x, 1], P[x, 2] = P[free, 0], P[free, 1], P[free, 2]
+        else:
+            P[x, 0] = P[x, 1] = P[x, 2] = 0.0
+            for v in verts:
+                P[x, 0] += P[v, 0] / verts.shape[0]
+                P[x, 1] += P[v, 1] / verts.shape[0]
+                P[x, 2] += P[v, 2] / verts.shape[0]
+        s = climb(P, F, x, 0.15 * h, 80, D)
+        if s > best + (0.0 if free >= 0 else gain):  # a new node must earn its place
+            best, kind, apex = s, 2, x
+    return best, kind, apex, F
+
+
+def _face_keys(tet):
+    """The sorted vertex triples of a tetrahedron's four faces."""
+    a, b, c, d = sorted(tet)
+    return (a, b, c), (a, b, d), (a, c, d), (b, c, d)
 
 
 class _Mesh:
@@ -142,28 +218,38 @@ class _Mesh:
         self.fixed = np.zeros(len(self.P), dtype=np.bool_)
         self.fixed[:n] = fixed
         self.T = [tuple(int(v) for v in t) for t in T]
+        self.Ta = np.zeros((2 * len(T) + 64, 4), dtype=np.int64)  # the same rows, for the kernels
+        self.Ta[: len(T)] = T
         self.reg = [int(r) for r in reg]
         self.alive = [True] * len(T)
         self.q = list(qualities(self.P, np.asarray(T, dtype=np.int64)))
         self.faces = {}
         self.at = [set() for _ in range(len(self.P))]
-        for t in range(len(self.T)):
-            self._link(t)
+        # the same as _link for every tetrahedron, in bulk
+        S = np.sort(T[:, FACE].reshape(-1, 3), axis=1).tolist()
+        owner = np.repeat(np.arange(len(T)), 4).tolist()
+        for k, t in zip(map(tuple, S), owner):
+            lst = self.faces.get(k)
+            if lst is None:
+                self.faces[k] = [t]
+            else:
+                lst.append(t)
+        V = T.ravel().tolist()
+        for v, t in zip(V, owner):
+            self.at[v].add(t)
 
     def _link(self, t):
         tet = self.T[t]
         for v in tet:
             self.at[v].add(t)
-        for i in range(4):
-            k = tuple(sorted(tet[j] for j in FACE[i]))
+        for k in _face_keys(tet):
             self.faces.setdefault(k, []).append(t)
 
     def _unlink(self, t):
         tet = self.T[t]
         for v in tet:
             self.at[v].discard(t)
-        for i in range(4):
-            k = tuple(sorted(tet[j] for j in FACE[i]))
+        for k in _face_keys(tet):
             lst = self.faces[k]
             lst.remove(t)
             if not lst:
@@ -172,23 +258,11 @@ class _Mesh:
     def neighbours(self, t):
         tet = self.T[t]
         out = []
-        for i in range(4):
-            for u in self.faces[tuple(sorted(tet[j] for j in FACE[i]))]:
+        for k in _face_keys(tet):
+            for u in self.faces[k]:
                 if u != t:
                     out.append(u)
         return out
-
-    def boundary(self, cav):
-        """Faces of the cavity used once, oriented with the cavity on their positive side."""
-        cs = set(cav)
-        out = []
-        for t in cav:
-            tet = self.T[t]
-            for i in range(4):
-                f = (tet[FACE[i, 0]], tet[FACE[i, 1]], tet[FACE[i, 2]])
-                if not any(u in cs for u in self.faces[tuple(sorted(f))] if u != t):
-                    out.append(f)
-        return np.array(out, dtype=np.int64)
 
     def new_point(self):
         if self.n + 2 >= len(self.P):
@@ -209,6 +283,9 @@ class _Mesh:
                 continue
             t = len(self.T)
             self.T.append((int(b), int(a), int(c), int(x)))  # orient3d(a, b, c, x) > 0: VTK-positive
+            if t >= len(self.Ta):
+                self.Ta = np.vstack([self.Ta, np.zeros_like(self.Ta)])
+            self.Ta[t] = self.T[t]
             self.reg.append(r)
             self.alive.append(True)
             self.q.append(float(min_dihedral(self.P, b, a, c, x)))
@@ -223,32 +300,15 @@ def _try(m, cav, free_node, stats, insert):
     if len(cav) > MAX_CAVITY or len({m.reg[t] for t in cav}) > 1:
         return None
     old = min(m.q[t] for t in cav)
-    F = m.boundary(cav)
-    best, how = old + MARGIN, None
-    for v in np.unique(F):
-        if v == free_node:
-            continue
-        s = cone_min(m.P, F, v)
-        if s > best:
-            best, how = s, ("vertex", int(v))
-    # a new apex: from the centroid of the cavity's tetrahedra (or the free node's place), by compass search
-    verts = np.unique(F)
-    e = m.P[F[:, 1]] - m.P[F[:, 0]]
-    h = float(np.sqrt((e * e).sum(axis=1)).mean())
-    if free_node is not None or insert:
-        x = m.new_point()
-        m.P[x] = m.P[free_node] if free_node is not None else m.P[verts].mean(axis=0)
-        s = climb(m.P, F, x, 0.15 * h, 80, _D)
-        if s > best + (0.0 if free_node is not None else GAIN):  # a new node must earn its place
-            best, how = s, ("point", x)
-    if how is None:
+    x = m.new_point()
+    free = -1 if free_node is None else free_node
+    _, kind, v, F = _best(m.P, m.Ta, np.array(cav, dtype=np.int64), free, insert, x, _D, old, MARGIN, GAIN)
+    if kind == 0:
         return None
-    kind, v = how
-    if kind == "point":
-        if free_node is not None:
-            m.P[free_node] = m.P[x]
-            v = free_node
-            F = F[~(F == free_node).any(axis=1)]
+    if kind == 2:
+        if free >= 0:
+            m.P[free] = m.P[x]
+            v = free
             stats.moves += 1
         else:
             m.n += 1
