@@ -12,6 +12,8 @@ from meshcore.progress import Cancelled, Progress
 from meshcore.tet import front as fr
 from meshcore.tet.aft import advancing_front
 from meshcore.tet.delaunay import delaunay
+from meshcore.tet.improve import cone_min, improve_cavities
+from meshcore.tet.slivers import qualities
 from meshcore.tet.surface import closed_surface
 from test_stuffing import cube, enclosed_volume, icosphere, torus, volumes
 from test_tet_mesher import check_mesh, l_shape, nested, octahedron, rotated, schoenhardt, thin_plate, voxels
@@ -84,7 +86,7 @@ def test_schoenhardt_is_closed_by_an_inner_node():
     s = schoenhardt()
     mesh, rep = advancing_front(s, improve=False)
     check_mesh(mesh, s)
-    assert rep.stuck_faces > 0 and rep.star_pockets + rep.delaunay_pockets >= 1 and rep.interior_points >= 1
+    assert rep.stuck_faces > 0 and rep.star_pockets >= 1 and rep.interior_points >= 1
 
 
 def test_cavity_and_regions():
@@ -226,3 +228,81 @@ def test_random_voxel_solids(cells, angles):
     mesh, _ = advancing_front(s)
     check_mesh(mesh, s)
     is_the_input(mesh, s)
+
+
+@pytest.mark.parametrize("name", ["cube", "icosphere", "torus", "torus_knot"])
+def test_improvement_lifts_the_smallest_angle(name):
+    """The raw front leaves slivers (some with all four nodes on the surface); the clean-up (flips, cavity
+    re-coning, max-min moves) lifts the smallest dihedral angle above 12 degrees on these shapes."""
+    s = SHAPES[name]()
+    raw, r0 = advancing_front(s, improve=False)
+    mesh, r1 = advancing_front(s)
+    check_mesh(mesh, s)
+    is_the_input(mesh, s)
+    q = qualities(mesh.points, mesh.cells_of("tetra"))
+    assert q.min() == pytest.approx(r1.min_dihedral) and r1.min_dihedral > max(12.0, r0.min_dihedral)
+    assert r1.recones + r1.max_min_moves > 0
+
+
+def _hull_mesh(X):
+    """The Delaunay tetrahedralisation of X as a mesh (hull triangles as its boundary) and its hull surface."""
+    D = delaunay(X)
+    F = D[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3)
+    key = np.sort(F, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    H = F[cnt[inv.ravel()] == 1]
+    used, local = np.unique(H, return_inverse=True)
+    return D, H, Mesh(X[used], [CellBlock("triangle", local.reshape(-1, 3))])
+
+
+def _as_mesh(P, T, H):
+    """A mesh of tetrahedra T and boundary H, the nodes no tetrahedron uses any more (removed by a re-coning)
+    dropped; nodes on H classified on the surface."""
+    keep = np.zeros(len(P), bool)
+    keep[T.ravel()] = True
+    keep[H.ravel()] = True
+    ren = np.cumsum(keep) - 1
+    pe = np.column_stack([np.full(int(keep.sum()), 3), np.ones(int(keep.sum()))]).astype(np.int32)
+    pe[ren[np.unique(H)], 0] = 2
+    return Mesh(P[keep], [CellBlock("tetra", ren[T], np.ones(len(T), np.int32)),
+                          CellBlock("triangle", ren[H], np.ones(len(H), np.int32))], point_entity=pe)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.integers(12, 60))
+def test_cavity_improvement_keeps_a_valid_mesh(seed, n):
+    """Hypothesis: improve_cavities on the Delaunay tetrahedralisation of random points (slivers on the hull and
+    inside), new nodes allowed everywhere below 30 degrees: still positive (exact), conforming, the same hull
+    triangles and volume, hull nodes unmoved, and the smallest angle never lower."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 3)) * rng.uniform(0.3, 2.0, size=3)
+    D, H, surf = _hull_mesh(X)
+    assume(len(np.unique(D)) == n)
+    fixed = np.zeros(n, bool)
+    fixed[np.unique(H)] = True
+    q0 = qualities(X, D).min()
+    P, T, reg, stats = improve_cavities(X.copy(), D, np.ones(len(D), np.int64), fixed, target=30.0,
+                                        insert_below=30.0)
+    assert len(P) == n + stats.inserted and np.array_equal(P[:n][fixed], X[fixed])
+    check_mesh(_as_mesh(P, T, H), surf)
+    q = qualities(P, T)
+    assert q.min() >= q0 and q.min() == pytest.approx(stats.min_dihedral_after)
+
+
+def test_new_nodes_split_the_plates_surface_slivers():
+    """A thin plate of 8 x 8 voxels: most bad tetrahedra of the raw front have three or four nodes on the
+    surface, which no move of an interior node reaches; nodes inserted in their cavities lift the smallest
+    angle above 12 degrees, and the mesh keeps every property."""
+    s = voxels([(i, j, 0) for i in range(8) for j in range(8)], scale=(0.25, 0.25, 0.1))
+    mesh, rep = advancing_front(s)
+    check_mesh(mesh, s)
+    is_the_input(mesh, s)
+    assert rep.inserted >= 1 and rep.min_dihedral > 12.0
+    assert rep.nodes == len(mesh.points) == rep.input_vertices + rep.interior_points
+
+
+def test_the_cone_test_is_exact():
+    """An apex exactly on a face's plane makes a flat tetrahedron: refused (exact orient3d), beside it fine."""
+    F = np.array([[0, 1, 2]])
+    Q = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 0.0], [0.2, 0.2, -0.5], [0.2, 0.2, 0.5]], float)
+    assert cone_min(Q, F, 3) == -1.0 and cone_min(Q, F, 5) == -1.0 and cone_min(Q, F, 4) > 0.0

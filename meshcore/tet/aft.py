@@ -76,6 +76,7 @@ class AFTReport:
     front_tetrahedra: int       # made by the advancing front
     stuck_faces: int            # front faces left when the front first stopped (0: it closed by itself)
     star_pockets: int           # pockets closed by one inner node
+    vertex_pockets: int         # pockets closed by the cone from one of their vertices
     delaunay_pockets: int       # pockets closed by the Delaunay tetrahedralisation of their vertices
     grown_layers: int           # layers of tetrahedra taken back to reopen pockets
     size: str
@@ -97,6 +98,7 @@ class AFTReport:
     def summary(self) -> list:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
+                  f"{self.vertex_pockets} by the cone from one of their vertices, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -259,6 +261,25 @@ def _star_point(P, faces):
         return None
     Q = np.vstack([P, best[None]])
     return best if fr.sees_all(Q, faces, len(P)) else None
+
+
+def _vertex_cone(P, faces):
+    """Tetrahedra (VTK order) of the cone from the pocket vertex that sees every pocket face not through it
+    strictly (exact orient3d), the one whose cone's smallest dihedral angle is largest; else None.  The cone
+    tiles the pocket: its coverage at any point is the faces' winding number there, the faces through the
+    vertex giving flat cones."""
+    from .improve import cone_min
+
+    best, apex = 0.0, -1
+    for v in np.unique(faces):
+        q = cone_min(P, faces, v)
+        if q > best:
+            best, apex = q, v
+    if apex < 0:
+        return None
+    f = faces[~(faces == apex).any(axis=1)]
+    T = np.column_stack([f[:, 1], f[:, 0], f[:, 2], np.full(len(f), apex)])
+    return T if _mean_ratio(P, T).min() >= fr.ETA_FLAT else None
 
 
 def _delaunay_pocket(P, faces):
@@ -451,7 +472,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = layers = 0
+    star = dela = vcone = layers = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -465,6 +486,11 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
             if D is not None and _mean_ratio(P, D).min() >= fr.ETA_FLAT:
                 new_T.append(D)
                 dela += 1
+                continue
+            V = _vertex_cone(P, pf)
+            if V is not None:
+                new_T.append(V)
+                vcone += 1
                 continue
             x = _star_point(P, pf)
             cone = np.column_stack([pf[:, 1], pf[:, 0], pf[:, 2], np.full(len(pf), len(P))])
@@ -557,7 +583,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     report = AFTReport(
         input_vertices=n0, input_triangles=m, tetrahedra=len(Tt), boundary_triangles=m, nodes=len(P),
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
-        star_pockets=star, delaunay_pockets=dela, grown_layers=layers, size=size_text,
+        star_pockets=star, vertex_pockets=vcone, delaunay_pockets=dela, grown_layers=layers, size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,

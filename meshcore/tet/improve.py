@@ -321,7 +321,8 @@ def _try(m, cav, free_node, stats, insert):
 def improve_cavities(P, T, region, fixed, target: float = 25.0, insert_below: float = 15.0, passes: int = 3):
     """Re-cone cavities around the tetrahedra below ``target`` degrees (see the module).  ``P`` (n, 3), ``T``
     VTK-positive, ``region`` per tetrahedron, ``fixed`` per node (True: never moves).  Returns
-    (P, T, region, CavityStats); new nodes come after the old ones."""
+    (P, T, region, CavityStats); new nodes come after the old ones, and interior nodes a re-coning removed stay
+    in P, used by no tetrahedron (the caller compacts)."""
     T = np.asarray(T, dtype=np.int64)
     m = _Mesh(np.asarray(P, dtype=np.float64), T, region, np.asarray(fixed, dtype=np.bool_))
     st = CavityStats(min_dihedral_before=float(min(m.q)) if m.q else 0.0)
