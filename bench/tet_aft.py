@@ -5,7 +5,7 @@
 
 All meshers keep the input surface as the boundary and get the same surfaces:
 - meshcore: ``meshcore.tet.aft.advancing_front(surface, size=h)`` after a warm-up call (numba compiled or
-  loaded from its cache), sliver removal on;
+  loaded from its cache), the clean-up on (``tet.slivers`` and ``tet.improve``);
 - TetGen (the ``tetgen`` package, TetGen 1.6): ``tetrahedralize(switches="pq1.4YQ")`` (Y: no Steiner point on
   the surface), plus ``a{V}`` with V = h^3 / (6 sqrt 2), the regular tetrahedron's volume, when a size is given;
 - Gmsh (the ``gmsh`` package): the surface as a discrete entity, a volume on its surface loops,

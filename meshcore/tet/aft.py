@@ -15,15 +15,18 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    ``orient3d``; see ``tet.front``), heights reduced when nothing fits;
 3. close: when faces are left that no candidate fits (Schönhardt-like
    pockets), each pocket (the remaining front split into connected parts,
-   nested parts kept together) is closed by a node it sees entirely (every
-   face strictly facing it, exact ``orient3d``: the cone from it tiles the
-   pocket), else by the Delaunay tetrahedralisation of its vertices when that
-   has all its faces (``tet.delaunay``; the tetrahedra on the pocket's side); a
-   pocket neither closes grows by the tetrahedra at its vertices, is tried
-   again, then the front runs again on it, up to ``GROW_ROUNDS`` times, then
-   a MeshError;
+   nested parts kept together) is closed by the Delaunay tetrahedralisation
+   of its vertices when that has all its faces (``tet.delaunay``; the
+   tetrahedra on the pocket's side), else by the cone from one of its
+   vertices or from a new node that sees every other face strictly (exact
+   ``orient3d``: the cone tiles the pocket); a pocket none closes grows by
+   the tetrahedra at its vertices, is tried again, then the front runs again
+   on it, up to ``GROW_ROUNDS`` times, then a MeshError;
 4. improve: ``tet.slivers.improve`` (flips and smoothing by the smallest
-   dihedral angle; boundary untouched).
+   dihedral angle), ``tet.improve.improve_cavities`` (small cavities around
+   the worst tetrahedra re-coned from a vertex, a max-min moved node or a
+   new interior node: this splits slivers whose four nodes are on the
+   surface), ``tet.slivers.improve`` again; input nodes never move.
 
 Size: ``size=None`` grades from the surface: at each input vertex the mean
 length of its edges, growing away from the surface by ``GRADE`` per unit of
@@ -425,7 +428,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
 
     - ``size``: None (graded from the surface's edge lengths) or a positive number (a uniform edge length);
     - ``progress``: a ``meshcore.progress.Progress`` told each phase (cancel raises Cancelled);
-    - ``improve``: sliver removal by flips and smoothing (``tet.slivers``), boundary untouched;
+    - ``improve``: sliver removal (``tet.slivers``, then ``tet.improve``'s cavities), boundary untouched;
     - ``surface``: ``closed_surface(surface_mesh)`` when the caller has it already;
     - ``max_points``: no new node past this many in all (at most ``MAX_POINTS``); the front then closes by pockets.
     Returns (Mesh, AFTReport).
