@@ -61,6 +61,7 @@ from .surface import ClosedSurface, closed_surface
 
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
+COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
 FACE = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)  # each with its tet on the + side
@@ -92,6 +93,7 @@ class AFTReport:
     recones: int = 0            # cavities re-coned from one of their vertices (tet.improve)
     max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
     inserted: int = 0           # interior nodes added to split slivers (tet.improve)
+    removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
     times: dict = field(default_factory=dict)
 
     @property
@@ -112,7 +114,7 @@ class AFTReport:
             f"Dihedral angles {self.min_dihedral:.2f} to {self.max_dihedral:.2f} degrees (smallest "
             f"{self.min_dihedral_before:.2f} before {self.flips23:,} 2-3 flips, {self.flips32:,} 3-2 flips and "
             f"{self.moves:,} node moves; {self.recones:,} cavities re-coned, {self.max_min_moves:,} max-min moves, "
-            f"{self.inserted:,} nodes inserted).",
+            f"{self.inserted:,} nodes inserted, {self.removed:,} removed).",
         ]
 
 
@@ -550,14 +552,19 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     from . import slivers
 
     cs = None
+    removed = 0
     if improve:
-        from .improve import improve_cavities
+        from .improve import coarsen, improve_cavities
 
         Tt, reg, sv = slivers.improve(P, Tt, reg, progress=progress.span(0.86, 0.9, "improvement"))
         progress.update("cavity improvement", 0.9)
         fixed = np.zeros(len(P), dtype=np.bool_)
         fixed[:n0] = True  # the input's nodes: the boundary, never moved
         P, Tt, reg, cs = improve_cavities(P, Tt, reg, fixed)
+        if size is None:
+            # the graded size is a floor: inner nodes whose removal keeps COARSEN_KEEP degrees go
+            Tt, reg, removed = coarsen(P, Tt, reg, np.r_[fixed, np.zeros(len(P) - len(fixed), dtype=np.bool_)],
+                                       keep=COARSEN_KEEP)
         Tt, reg, sv2 = slivers.improve(P, Tt, reg, progress=progress.span(0.96, 0.98, "improvement"))
         sv.flips23 += sv2.flips23
         sv.flips32 += sv2.flips32
@@ -590,7 +597,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
-        times=times)
+        removed=removed, times=times)
     return mesh, report
 
 

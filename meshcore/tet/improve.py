@@ -359,3 +359,37 @@ def improve_cavities(P, T, region, fixed, target: float = 25.0, insert_below: fl
     q = np.array([m.q[t] for t in live])
     st.min_dihedral_after = float(q.min()) if len(q) else 0.0
     return m.P[: m.n].copy(), T2, reg2, st
+
+
+def coarsen(P, T, region, fixed, keep: float = 20.0, passes: int = 2):
+    """Remove free nodes by re-coning their ball from a neighbour when every new tetrahedron keeps ``keep``
+    degrees (``keep`` is raised to the mesh's smallest angle, so that never drops).  Returns (T, region, removed); P is not changed
+    (the removed nodes stay, used by no tetrahedron)."""
+    T = np.asarray(T, dtype=np.int64)
+    m = _Mesh(np.asarray(P, dtype=np.float64), T, region, np.asarray(fixed, dtype=np.bool_))
+    removed = 0
+    keep = max(keep, float(min(m.q)) if m.q else 0.0)
+    for _ in range(passes):
+        done = 0
+        for v in range(len(P)):
+            if m.fixed[v] or not m.at[v]:
+                continue
+            cav = sorted(m.at[v])
+            if len(cav) > MAX_CAVITY or len({m.reg[t] for t in cav}) > 1:
+                continue
+            F = _cavity_faces(m.Ta, np.array(cav, dtype=np.int64))
+            best = keep
+            apex = -1
+            for w in np.unique(F):
+                s = cone_min(m.P, F, w, best)
+                if s > best:
+                    best, apex = s, int(w)
+            if apex >= 0:
+                m.replace(cav, F, apex)
+                done += 1
+        removed += done
+        if not done:
+            break
+    live = np.flatnonzero(m.alive)
+    return (np.array([m.T[t] for t in live], dtype=np.int64).reshape(-1, 4),
+            np.array([m.reg[t] for t in live], dtype=np.int64), removed)
