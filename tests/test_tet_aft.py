@@ -12,7 +12,7 @@ from meshcore.progress import Cancelled, Progress
 from meshcore.tet import front as fr
 from meshcore.tet.aft import advancing_front
 from meshcore.tet.delaunay import delaunay
-from meshcore.tet.improve import cone_min, improve_cavities
+from meshcore.tet.improve import coarsen, cone_min, improve_cavities
 from meshcore.tet.slivers import qualities
 from meshcore.tet.surface import closed_surface
 from test_stuffing import cube, enclosed_volume, icosphere, torus, volumes
@@ -242,6 +242,9 @@ def test_improvement_lifts_the_smallest_angle(name):
     q = qualities(mesh.points, mesh.cells_of("tetra"))
     assert q.min() == pytest.approx(r1.min_dihedral) and r1.min_dihedral > max(12.0, r0.min_dihedral)
     assert r1.recones + r1.max_min_moves > 0
+    # with the graded size, inner nodes the quality can spare are removed: fewer tetrahedra than the raw front's
+    if name in ("icosphere", "torus"):
+        assert r1.removed > 0 and r1.tetrahedra < r0.tetrahedra
 
 
 def _hull_mesh(X):
@@ -287,6 +290,12 @@ def test_cavity_improvement_keeps_a_valid_mesh(seed, n):
     check_mesh(_as_mesh(P, T, H), surf)
     q = qualities(P, T)
     assert q.min() >= q0 and q.min() == pytest.approx(stats.min_dihedral_after)
+    # removing inner nodes while every new tetrahedron keeps 20 degrees (or the smallest angle, if larger)
+    fx = np.zeros(len(P), bool)
+    fx[:n] = fixed
+    T2, _, removed = coarsen(P, T, reg, fx, keep=20.0)
+    check_mesh(_as_mesh(P, T2, H), surf)
+    assert qualities(P, T2).min() >= q.min() and len(np.unique(T2)) == len(np.unique(T)) - removed
 
 
 def test_new_nodes_split_the_plates_surface_slivers():

@@ -1,6 +1,7 @@
 """Improvement of the poorest tetrahedra by re-coning small cavities around them (max-min dihedral angle).
 
     P, T, region, stats = improve_cavities(P, T, region, fixed, target=25.0)
+    T, region, removed = coarsen(P, T, region, fixed, keep=20.0)     # node merging, same cones
 
 A cavity C is a face-connected set of tetrahedra of one region; its boundary
 B is the set of faces of C used once, oriented with C on their positive side
@@ -26,6 +27,10 @@ Cavities tried, worst tetrahedron t first (below ``target`` degrees): t and
 its face neighbours; the tetrahedra around each edge of t; the ball of each
 node of t.  Nodes marked ``fixed`` (the boundary's, the region interfaces')
 never move.
+
+``coarsen`` removes free nodes: the ball of node v is re-coned from one of
+its neighbours w when every new tetrahedron keeps ``keep`` degrees (raised
+to the mesh's smallest angle); the new edges wx are at most |wv| + |vx|.
 """
 
 from __future__ import annotations
