@@ -315,3 +315,15 @@ def test_the_cone_test_is_exact():
     F = np.array([[0, 1, 2]])
     Q = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 0.0], [0.2, 0.2, -0.5], [0.2, 0.2, 0.5]], float)
     assert cone_min(Q, F, 3) == -1.0 and cone_min(Q, F, 5) == -1.0 and cone_min(Q, F, 4) > 0.0
+
+
+def test_a_pocket_folded_flat_reopens_by_the_tetrahedra_behind_it():
+    """Hypothesis found it: five voxels, rotated; the front's last pocket had two faces folded nearly flat onto
+    each other (only a flat tetrahedron fills that), and came back the same after every reopening.  The
+    pocket takes back the two tetrahedra behind the fold and closes."""
+    s = rotated(voxels(sorted({(1, 0, 1), (0, 1, 0), (0, 0, 0), (1, 0, 0), (2, 0, 1)}), scale=(1.0, 1.0, 0.6)),
+                (0.0, 1.0, 1.0))
+    mesh, rep = advancing_front(s)
+    check_mesh(mesh, s)
+    is_the_input(mesh, s)
+    assert rep.flat_folds >= 1

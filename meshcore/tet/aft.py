@@ -81,6 +81,7 @@ class AFTReport:
     stuck_faces: int            # front faces left when the front first stopped (0: it closed by itself)
     star_pockets: int           # pockets closed by one inner node
     vertex_pockets: int         # pockets closed by the cone from one of their vertices
+    flat_folds: int             # flat folds of a pocket reopened by the two tetrahedra behind them
     delaunay_pockets: int       # pockets closed by the Delaunay tetrahedralisation of their vertices
     grown_layers: int           # layers of tetrahedra taken back to reopen pockets
     size: str
@@ -287,6 +288,37 @@ def _vertex_cone(P, faces):
     return T if _mean_ratio(P, T).min() >= fr.ETA_FLAT else None
 
 
+def _open_flat_fold(P, faces, T, dead):
+    """Two pocket faces (x, y, u), (y, x, w) folded nearly flat onto each other (the sliver xyuw on the pocket's
+    side, mean ratio below 0.05: only a flat tetrahedron would fill it) reopen by the tetrahedra behind them:
+    the pocket becomes its union with those two.  Returns (faces, their rows in T) or None."""
+    o3 = fr._o3
+    at = {}
+    for i, (a, b, c) in enumerate(faces.tolist()):
+        for x, y, z in ((a, b, c), (b, c, a), (c, a, b)):
+            at[(x, y)] = (i, z)
+    for (x, y), (i, u) in at.items():
+        if (y, x) not in at:
+            continue
+        j, w = at[(y, x)]
+        if j <= i or not o3(P, x, y, u, w) > 0.0 or _mean_ratio(P, np.array([[x, y, u, w]]))[0] >= 0.05:
+            continue
+        rows = []
+        for a, b, c in ((x, y, u), (y, x, w)):
+            hit = np.flatnonzero((T == a).any(axis=1) & (T == b).any(axis=1) & (T == c).any(axis=1) & ~dead)
+            if len(hit) == 1 and int(hit[0]) not in rows:
+                rows.append(int(hit[0]))
+        if not rows:
+            continue
+        allf = np.concatenate([faces, T[rows][:, FACE].reshape(-1, 3)])
+        key = np.sort(allf, axis=1)
+        n = np.int64(len(P) + 1)
+        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+        _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
+        return allf[cnt[inv.ravel()] == 1], rows
+    return None
+
+
 def _delaunay_pocket(P, faces):
     """Tetrahedra (VTK order, ids into P) of the Delaunay tetrahedralisation of the pocket's vertices on the
     pocket's side of its faces, when every pocket face is a face of it; else None."""
@@ -477,7 +509,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = vcone = layers = 0
+    star = dela = vcone = folds = layers = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -485,6 +517,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         faces = fs.faces()
         P = fs.P[: fs.npts]
         new_T, new_P, left = [], [], []
+        dead = np.zeros(fs.nt, dtype=np.bool_)
         for grp in _pockets(P, faces):
             pf = faces[grp]
             D = _delaunay_pocket(P, pf)
@@ -505,8 +538,32 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_T.append(cone)
                 star += 1
                 continue
-            left.append(pf)
-        Tk = fs.T[: fs.nt]
+            # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
+            # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
+            closed = False
+            for _ in range(4):
+                fl = _open_flat_fold(P, pf, fs.T[: fs.nt], dead[: fs.nt])
+                if fl is None:
+                    break
+                pf, rows = fl
+                dead[rows] = True
+                folds += 1
+                V = _vertex_cone(P, pf)
+                if V is not None:
+                    vcone += 1
+                else:
+                    V = _delaunay_pocket(P, pf)
+                    if V is not None and _mean_ratio(P, V).min() >= fr.ETA_FLAT:
+                        dela += 1
+                    else:
+                        V = None
+                if V is not None:
+                    new_T.append(V)
+                    closed = True
+                    break
+            if not closed:
+                left.append(pf)
+        Tk = fs.T[: fs.nt][~dead[: fs.nt]]
         if new_P:
             while fs.npts + len(new_P) + 2 >= len(fs.P):
                 for name in ("P", "pnext", "fcount"):
@@ -593,7 +650,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     report = AFTReport(
         input_vertices=n0, input_triangles=m, tetrahedra=len(Tt), boundary_triangles=m, nodes=len(P),
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
-        star_pockets=star, vertex_pockets=vcone, delaunay_pockets=dela, grown_layers=layers, size=size_text,
+        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers, size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
