@@ -19,7 +19,9 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    of its vertices when that has all its faces (``tet.delaunay``; the
    tetrahedra on the pocket's side), else by the cone from one of its
    vertices or from a new node that sees every other face strictly (exact
-   ``orient3d``: the cone tiles the pocket); a pocket none closes grows by
+   ``orient3d``: the cone tiles the pocket); a pocket with two faces folded
+   nearly flat onto each other first takes back the tetrahedra behind the
+   fold; a pocket none closes grows by
    the tetrahedra at its vertices, is tried again, then the front runs again
    on it, up to ``GROW_ROUNDS`` times, then a MeshError;
 4. improve: ``tet.slivers.improve`` (flips and smoothing by the smallest
