@@ -20,8 +20,8 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    tetrahedra on the pocket's side), else by the cone from one of its
    vertices or from a new node that sees every other face strictly (exact
    ``orient3d``: the cone tiles the pocket); a pocket with two faces folded
-   nearly flat onto each other first takes back the tetrahedra behind the
-   fold; a pocket none closes grows by
+   nearly flat onto each other takes back the tetrahedra behind the fold
+   (after ``FOLD_ROUND`` reopenings); a pocket none closes grows by
    the tetrahedra at its vertices, is tried again, then the front runs again
    on it, up to ``GROW_ROUNDS`` times, then a MeshError;
 4. improve: ``tet.slivers.improve`` (flips and smoothing by the smallest
@@ -62,6 +62,7 @@ from . import front as fr
 from .surface import ClosedSurface, closed_surface
 
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
+FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back the tetrahedra behind them (a last resort)
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
 COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
@@ -543,7 +544,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
             # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
             # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
             closed = False
-            for _ in range(4):
+            for _ in range(4 if rounds >= FOLD_ROUND else 0):
                 fl = _open_flat_fold(P, pf, fs.T[: fs.nt], dead[: fs.nt])
                 if fl is None:
                     break
