@@ -5,7 +5,7 @@
 
 All meshers keep the input surface as the boundary and get the same surfaces:
 - meshcore: ``meshcore.tet.aft.advancing_front(surface, size=h)`` after a warm-up call (numba compiled or
-  loaded from its cache), sliver removal on;
+  loaded from its cache), the clean-up on (``tet.slivers`` and ``tet.improve``);
 - TetGen (the ``tetgen`` package, TetGen 1.6): ``tetrahedralize(switches="pq1.4YQ")`` (Y: no Steiner point on
   the surface), plus ``a{V}`` with V = h^3 / (6 sqrt 2), the regular tetrahedron's volume, when a size is given;
 - Gmsh (the ``gmsh`` package): the surface as a discrete entity, a volume on its surface loops,
@@ -180,6 +180,8 @@ def main():
             if sec < best.get("meshcore", (np.inf,))[0]:
                 best["meshcore"] = (sec, mesh.points, mesh.cells_of("tetra"))
             row["meshcore_report"] = dict(stuck_faces=rep.stuck_faces, star_pockets=rep.star_pockets,
+                                          vertex_pockets=rep.vertex_pockets, flat_folds=rep.flat_folds,
+                                          inserted=rep.inserted, removed=rep.removed,
                                           delaunay_pockets=rep.delaunay_pockets, grown_layers=rep.grown_layers,
                                           min_dihedral_before=round(rep.min_dihedral_before, 2))
             runs = [("tetgen", lambda: run_tetgen(s, h))]

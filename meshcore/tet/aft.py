@@ -15,15 +15,20 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    ``orient3d``; see ``tet.front``), heights reduced when nothing fits;
 3. close: when faces are left that no candidate fits (Schönhardt-like
    pockets), each pocket (the remaining front split into connected parts,
-   nested parts kept together) is closed by a node it sees entirely (every
-   face strictly facing it, exact ``orient3d``: the cone from it tiles the
-   pocket), else by the Delaunay tetrahedralisation of its vertices when that
-   has all its faces (``tet.delaunay``; the tetrahedra on the pocket's side); a
-   pocket neither closes grows by the tetrahedra at its vertices, is tried
-   again, then the front runs again on it, up to ``GROW_ROUNDS`` times, then
-   a MeshError;
+   nested parts kept together) is closed by the Delaunay tetrahedralisation
+   of its vertices when that has all its faces (``tet.delaunay``; the
+   tetrahedra on the pocket's side), else by the cone from one of its
+   vertices or from a new node that sees every other face strictly (exact
+   ``orient3d``: the cone tiles the pocket); a pocket with two faces folded
+   nearly flat onto each other takes back the tetrahedra behind the fold
+   (after ``FOLD_ROUND`` reopenings); a pocket none closes grows by
+   the tetrahedra at its vertices, is tried again, then the front runs again
+   on it, up to ``GROW_ROUNDS`` times, then a MeshError;
 4. improve: ``tet.slivers.improve`` (flips and smoothing by the smallest
-   dihedral angle; boundary untouched).
+   dihedral angle), ``tet.improve.improve_cavities`` (small cavities around
+   the worst tetrahedra re-coned from a vertex, a max-min moved node or a
+   new interior node: this splits slivers whose four nodes are on the
+   surface), ``tet.slivers.improve`` again; input nodes never move.
 
 Size: ``size=None`` grades from the surface: at each input vertex the mean
 length of its edges, growing away from the surface by ``GRADE`` per unit of
@@ -57,7 +62,9 @@ from . import front as fr
 from .surface import ClosedSurface, closed_surface
 
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
+FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back the tetrahedra behind them (a last resort)
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
+COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
 FACE = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)  # each with its tet on the + side
@@ -76,6 +83,8 @@ class AFTReport:
     front_tetrahedra: int       # made by the advancing front
     stuck_faces: int            # front faces left when the front first stopped (0: it closed by itself)
     star_pockets: int           # pockets closed by one inner node
+    vertex_pockets: int         # pockets closed by the cone from one of their vertices
+    flat_folds: int             # flat folds of a pocket reopened by the two tetrahedra behind them
     delaunay_pockets: int       # pockets closed by the Delaunay tetrahedralisation of their vertices
     grown_layers: int           # layers of tetrahedra taken back to reopen pockets
     size: str
@@ -85,6 +94,10 @@ class AFTReport:
     flips23: int
     flips32: int
     moves: int
+    recones: int = 0            # cavities re-coned from one of their vertices (tet.improve)
+    max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
+    inserted: int = 0           # interior nodes added to split slivers (tet.improve)
+    removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
     times: dict = field(default_factory=dict)
 
     @property
@@ -94,6 +107,7 @@ class AFTReport:
     def summary(self) -> list:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
+                  f"{self.vertex_pockets} by the cone from one of their vertices, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -103,7 +117,8 @@ class AFTReport:
             f"{self.front_tetrahedra:,} tetrahedra from the front; {closed}.",
             f"Dihedral angles {self.min_dihedral:.2f} to {self.max_dihedral:.2f} degrees (smallest "
             f"{self.min_dihedral_before:.2f} before {self.flips23:,} 2-3 flips, {self.flips32:,} 3-2 flips and "
-            f"{self.moves:,} node moves).",
+            f"{self.moves:,} node moves; {self.recones:,} cavities re-coned, {self.max_min_moves:,} max-min moves, "
+            f"{self.inserted:,} nodes inserted, {self.removed:,} removed).",
         ]
 
 
@@ -257,6 +272,56 @@ def _star_point(P, faces):
     return best if fr.sees_all(Q, faces, len(P)) else None
 
 
+def _vertex_cone(P, faces):
+    """Tetrahedra (VTK order) of the cone from the pocket vertex that sees every pocket face not through it
+    strictly (exact orient3d), the one whose cone's smallest dihedral angle is largest; else None.  The cone
+    tiles the pocket: its coverage at any point is the faces' winding number there, the faces through the
+    vertex giving flat cones."""
+    from .improve import cone_min
+
+    best, apex = 0.0, -1
+    for v in np.unique(faces):
+        q = cone_min(P, faces, v)
+        if q > best:
+            best, apex = q, v
+    if apex < 0:
+        return None
+    f = faces[~(faces == apex).any(axis=1)]
+    T = np.column_stack([f[:, 1], f[:, 0], f[:, 2], np.full(len(f), apex)])
+    return T if _mean_ratio(P, T).min() >= fr.ETA_FLAT else None
+
+
+def _open_flat_fold(P, faces, T, dead):
+    """Two pocket faces (x, y, u), (y, x, w) folded nearly flat onto each other (the sliver xyuw on the pocket's
+    side, mean ratio below 0.05: only a flat tetrahedron would fill it) reopen by the tetrahedra behind them:
+    the pocket becomes its union with those two.  Returns (faces, their rows in T) or None."""
+    o3 = fr._o3
+    at = {}
+    for i, (a, b, c) in enumerate(faces.tolist()):
+        for x, y, z in ((a, b, c), (b, c, a), (c, a, b)):
+            at[(x, y)] = (i, z)
+    for (x, y), (i, u) in at.items():
+        if (y, x) not in at:
+            continue
+        j, w = at[(y, x)]
+        if j <= i or not o3(P, x, y, u, w) > 0.0 or _mean_ratio(P, np.array([[x, y, u, w]]))[0] >= 0.05:
+            continue
+        rows = []
+        for a, b, c in ((x, y, u), (y, x, w)):
+            hit = np.flatnonzero((T == a).any(axis=1) & (T == b).any(axis=1) & (T == c).any(axis=1) & ~dead)
+            if len(hit) == 1 and int(hit[0]) not in rows:
+                rows.append(int(hit[0]))
+        if not rows:
+            continue
+        allf = np.concatenate([faces, T[rows][:, FACE].reshape(-1, 3)])
+        key = np.sort(allf, axis=1)
+        n = np.int64(len(P) + 1)
+        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+        _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
+        return allf[cnt[inv.ravel()] == 1], rows
+    return None
+
+
 def _delaunay_pocket(P, faces):
     """Tetrahedra (VTK order, ids into P) of the Delaunay tetrahedralisation of the pocket's vertices on the
     pocket's side of its faces, when every pocket face is a face of it; else None."""
@@ -358,6 +423,15 @@ def _size_field(P0, T, E_len, size, lo, hi):
     return origin, g, dims, hsz, f"graded from the surface ({hv.min():.4g} to {hv.max():.4g} on it, growth {GRADE})"
 
 
+def _compact(P, T, n0):
+    """Drop the nodes past the input's that no tetrahedron uses (the input's come first, in their order)."""
+    keep = np.zeros(len(P), dtype=np.bool_)
+    keep[T.ravel()] = True
+    keep[:n0] = True
+    ren = np.cumsum(keep) - 1
+    return np.ascontiguousarray(P[keep]), ren[T]
+
+
 def _entities(mesh):
     parts = []
     for b in mesh.cells:
@@ -391,7 +465,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
 
     - ``size``: None (graded from the surface's edge lengths) or a positive number (a uniform edge length);
     - ``progress``: a ``meshcore.progress.Progress`` told each phase (cancel raises Cancelled);
-    - ``improve``: sliver removal by flips and smoothing (``tet.slivers``), boundary untouched;
+    - ``improve``: sliver removal (``tet.slivers``, then ``tet.improve``'s cavities), boundary untouched;
     - ``surface``: ``closed_surface(surface_mesh)`` when the caller has it already;
     - ``max_points``: no new node past this many in all (at most ``MAX_POINTS``); the front then closes by pockets.
     Returns (Mesh, AFTReport).
@@ -438,7 +512,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = layers = 0
+    star = dela = vcone = folds = layers = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -446,12 +520,18 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         faces = fs.faces()
         P = fs.P[: fs.npts]
         new_T, new_P, left = [], [], []
+        dead = np.zeros(fs.nt, dtype=np.bool_)
         for grp in _pockets(P, faces):
             pf = faces[grp]
             D = _delaunay_pocket(P, pf)
             if D is not None and _mean_ratio(P, D).min() >= fr.ETA_FLAT:
                 new_T.append(D)
                 dela += 1
+                continue
+            V = _vertex_cone(P, pf)
+            if V is not None:
+                new_T.append(V)
+                vcone += 1
                 continue
             x = _star_point(P, pf)
             cone = np.column_stack([pf[:, 1], pf[:, 0], pf[:, 2], np.full(len(pf), len(P))])
@@ -461,8 +541,32 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_T.append(cone)
                 star += 1
                 continue
-            left.append(pf)
-        Tk = fs.T[: fs.nt]
+            # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
+            # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
+            closed = False
+            for _ in range(4 if rounds >= FOLD_ROUND else 0):
+                fl = _open_flat_fold(P, pf, fs.T[: fs.nt], dead[: fs.nt])
+                if fl is None:
+                    break
+                pf, rows = fl
+                dead[rows] = True
+                folds += 1
+                V = _vertex_cone(P, pf)
+                if V is not None:
+                    vcone += 1
+                else:
+                    V = _delaunay_pocket(P, pf)
+                    if V is not None and _mean_ratio(P, V).min() >= fr.ETA_FLAT:
+                        dela += 1
+                    else:
+                        V = None
+                if V is not None:
+                    new_T.append(V)
+                    closed = True
+                    break
+            if not closed:
+                left.append(pf)
+        Tk = fs.T[: fs.nt][~dead[: fs.nt]]
         if new_P:
             while fs.npts + len(new_P) + 2 >= len(fs.P):
                 for name in ("P", "pnext", "fcount"):
@@ -501,20 +605,32 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     Tt = np.ascontiguousarray(fs.T[: fs.nt])
     certify(P, Tt, boundary)
     reg = _regions(Tt, boundary, len(P), surf, shell_of)
-    # compact the nodes: the input's first, in their order
-    keep = np.zeros(len(P), dtype=np.bool_)
-    keep[Tt.ravel()] = True
-    keep[:n0] = True
-    ren = np.cumsum(keep) - 1
-    P = np.ascontiguousarray(P[keep])
-    Tt = ren[Tt]
+    P, Tt = _compact(P, Tt, n0)
     times["certify"] = time.perf_counter() - t
 
     t = time.perf_counter()
     from . import slivers
 
+    cs = None
+    removed = 0
     if improve:
-        Tt, reg, sv = slivers.improve(P, Tt, reg, progress=progress.span(0.86, 0.98, "improvement"))
+        from .improve import coarsen, improve_cavities
+
+        Tt, reg, sv = slivers.improve(P, Tt, reg, progress=progress.span(0.86, 0.9, "improvement"))
+        progress.update("cavity improvement", 0.9)
+        fixed = np.zeros(len(P), dtype=np.bool_)
+        fixed[:n0] = True  # the input's nodes: the boundary, never moved
+        P, Tt, reg, cs = improve_cavities(P, Tt, reg, fixed)
+        if size is None:
+            # the graded size is a floor: inner nodes whose removal keeps COARSEN_KEEP degrees go
+            Tt, reg, removed = coarsen(P, Tt, reg, np.r_[fixed, np.zeros(len(P) - len(fixed), dtype=np.bool_)],
+                                       keep=COARSEN_KEEP)
+        Tt, reg, sv2 = slivers.improve(P, Tt, reg, progress=progress.span(0.96, 0.98, "improvement"))
+        sv.flips23 += sv2.flips23
+        sv.flips32 += sv2.flips32
+        sv.moves += sv2.moves
+        sv.min_dihedral_after = sv2.min_dihedral_after
+        P, Tt = _compact(P, Tt, n0)
         certify(P, Tt, boundary)
     else:
         q = slivers.qualities(P, Tt)
@@ -537,9 +653,11 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     report = AFTReport(
         input_vertices=n0, input_triangles=m, tetrahedra=len(Tt), boundary_triangles=m, nodes=len(P),
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
-        star_pockets=star, delaunay_pockets=dela, grown_layers=layers, size=size_text,
+        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers, size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
-        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, times=times)
+        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
+        recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
+        removed=removed, times=times)
     return mesh, report
 
 
