@@ -4,7 +4,7 @@ of nested shells, pockets closed, the exact contact test of the front kernel, an
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from meshcore import CellBlock, Mesh, MeshError
@@ -199,6 +199,7 @@ def test_the_contact_test_is_exact():
 
 @settings(max_examples=8, deadline=None)
 @given(st.integers(0, 2 ** 31 - 1), st.integers(8, 40))
+@example(236, 40)  # a pocket the front could not close before the cavity clean-up and vertex cones
 def test_random_convex_hulls(seed, n):
     """Hypothesis: the hull of random points (its triangles taken from their Delaunay tetrahedralisation)."""
     rng = np.random.default_rng(seed)
@@ -216,9 +217,22 @@ def test_random_convex_hulls(seed, n):
     is_the_input(mesh, s)
 
 
+@pytest.mark.xfail(strict=True, raises=MeshError, reason="a known failure of the front to close (docs/tet_aft.md)")
+def test_rotated_voxels_the_front_cannot_close_yet():
+    """Hypothesis found this union of five cubes, rotated, on which the front leaves 14 faces it cannot close
+    (main failed it too, with 8).  Strict: when the closing is fixed this test fails and must become a plain
+    one."""
+    s = rotated(voxels(sorted({(1, 0, 1), (1, 1, 0), (2, 0, 1), (0, 0, 1), (1, 1, 1)}), scale=(1.0, 1.0, 0.6)),
+                (0.0, 1.9609375, 1.0))
+    assert closed_surface(s).ok
+    mesh, _ = advancing_front(s)
+    check_mesh(mesh, s)
+
+
 @settings(max_examples=8, deadline=None)
 @given(st.sets(st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(0, 1)), min_size=2, max_size=10),
        st.tuples(*[st.floats(0.0, 2 * np.pi)] * 3))
+@example({(1, 0, 0), (2, 1, 1), (2, 0, 1), (2, 0, 0)}, (0.0, 5.078125, 0.25))  # a pocket that would not close before
 def test_random_voxel_solids(cells, angles):
     """Hypothesis: unions of unit cubes (coplanar faces, reflex edges, several solids), rotated off the axes."""
     s = voxels(sorted(cells), scale=(1.0, 1.0, 0.6))
@@ -299,10 +313,11 @@ def test_cavity_improvement_keeps_a_valid_mesh(seed, n):
 
 
 def test_new_nodes_split_the_plates_surface_slivers():
-    """A thin plate of 8 x 8 voxels: most bad tetrahedra of the raw front have three or four nodes on the
-    surface, which no move of an interior node reaches; nodes inserted in their cavities lift the smallest
-    angle above 12 degrees, and the mesh keeps every property."""
-    s = voxels([(i, j, 0) for i in range(8) for j in range(8)], scale=(0.25, 0.25, 0.1))
+    """A thin plate of 8 x 8 voxels (0.08 thick): most bad tetrahedra of the raw front have three or four
+    nodes on the surface, which no move of an interior node reaches; nodes inserted in their cavities lift
+    the smallest angle above 12 degrees, and the mesh keeps every property.  (At 0.1 thick the flips and
+    smoothing alone now reach 12.8 degrees, with no node inserted.)"""
+    s = voxels([(i, j, 0) for i in range(8) for j in range(8)], scale=(0.25, 0.25, 0.08))
     mesh, rep = advancing_front(s)
     check_mesh(mesh, s)
     is_the_input(mesh, s)
