@@ -88,6 +88,19 @@ def heap_pop(hk, hi, hs, n, by_id):
     return key0, ident0, stamp0, n
 
 
+@njit(cache=True, nogil=True, inline="always")
+def sort3(x, y, z):
+    """The three integers in ascending order (three compare-and-swaps): the key of an unordered triple, such
+    as a tetrahedron's face."""
+    if x > y:
+        x, y = y, x
+    if y > z:
+        y, z = z, y
+    if x > y:
+        x, y = y, x
+    return x, y, z
+
+
 @njit(**_JIT)
 def hold(*arrays):
     """Nothing, compiled away.  A kernel helper ends by passing its arrays here so that all of them stay live

@@ -43,6 +43,7 @@ from numba import njit
 from numba import types
 from numba.typed import Dict
 
+from ..flat import sort3
 from ..predicates import orient2d, orient3d
 
 _JIT = dict(cache=True, nogil=True)
@@ -79,13 +80,7 @@ def _o3(P, a, b, c, d):
 @njit(**_JIT)
 def _key(a, b, c, n):
     """A hash key of the unordered triple (fits int64 below two million points)."""
-    x, y, z = a, b, c
-    if x > y:
-        x, y = y, x
-    if y > z:
-        y, z = z, y
-    if x > y:
-        x, y = y, x
+    x, y, z = sort3(a, b, c)
     return (x * n + y) * n + z
 
 

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..flat import sort3
 from ..predicates import orient3d
 from .slivers import min_dihedral, qualities
 
@@ -151,12 +152,7 @@ def _cavity_faces(T, cav):
         for i in range(4):
             x, y, z = T[t, FACE[i, 0]], T[t, FACE[i, 1]], T[t, FACE[i, 2]]
             F[4 * r + i, 0], F[4 * r + i, 1], F[4 * r + i, 2] = x, y, z
-            if x > y:
-                x, y = y, x
-            if y > z:
-                y, z = z, y
-            if x > y:
-                x, y = y, x
+            x, y, z = sort3(x, y, z)
             S[4 * r + i, 0], S[4 * r + i, 1], S[4 * r + i, 2] = x, y, z
     once = np.ones(4 * k, dtype=np.bool_)
     for i in range(4 * k):

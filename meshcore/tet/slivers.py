@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..flat import sort3
 from ..predicates import orient3d
 
 _JIT = dict(cache=True, nogil=True)
@@ -435,12 +436,7 @@ def _neighbours(T):
     for t in range(m):
         for i in range(4):
             x, y, z = T[t, FACE[i, 0]], T[t, FACE[i, 1]], T[t, FACE[i, 2]]
-            if x > y:
-                x, y = y, x
-            if y > z:
-                y, z = z, y
-            if x > y:
-                x, y = y, x
+            x, y, z = sort3(x, y, z)
             h = ((x * np.int64(73856093)) ^ (y * np.int64(19349663)) ^ (z * np.int64(83492791))) & mask
             while ka[h] != -1 and not (ka[h] == x and kb[h] == y and kc[h] == z):
                 h = (h + 1) & mask

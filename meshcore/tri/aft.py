@@ -926,7 +926,7 @@ def _grade_near(g, gx0, gy0, gdx, gdy, ax, ay, bx, by, L, slope, up):
                     g[i, j] = min(g[i, j], L[s] + slope * d)
 
 
-def _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_):
+def _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_, L):
     """The size grid graded from the boundary's own spacing where it differs much from h: raised to
     max(h, L - GRADE d) near each segment of length L above OVERSIZED h(midpoint), lowered to
     min(h, L + GRADE_UP d) near each one below UNDERSIZED h (d the distance to the segment).
@@ -938,8 +938,7 @@ def _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_):
     as Gmsh's extend-from-boundary sizes do.
     """
     P, S = dom.points, dom.segments
-    a, b = P[S[:, 0]], P[S[:, 1]]
-    L = np.linalg.norm(b - a, axis=1)
+    a, b = P[S[:, 0]], P[S[:, 1]]  # L: the segments' lengths
     h = np.asarray(field_(0.5 * (a + b)), dtype=np.float64)
     big = L > OVERSIZED * h
     small = L < UNDERSIZED * h
@@ -975,7 +974,7 @@ def _front_mesh(dom: PlanarDomain, field_, budget, progress, initial=None):
     # (``_boundary_grading``; one tiny segment must not make a huge grid)
     hmin = float(probe.min())
     g, gx0, gy0, gdx, gdy = _size_grid(field_, lo, hi, min(hmin, max(float(seg_len.min()), 0.25 * hmin)))
-    g = _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_)
+    g = _boundary_grading(g, gx0, gy0, gdx, gdy, dom, field_, seg_len)
     box = float(np.prod(np.maximum(hi - lo, 0.0)))
     expected = box * float(np.mean(1.0 / g ** 2)) * 4.0 / SQ3  # equilateral triangles of side h fill the box
     if budget is None:
