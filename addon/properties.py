@@ -55,7 +55,8 @@ ELEMENT_TYPES = [
 ]
 # the methods each element type offers: the panel's name -> meshcore.api's
 PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
-# tetrahedra (api.volume_mesh); the operator passes radius_edge to "delaunay" (operators.volume_options)
+# tetrahedra (api.volume_mesh); the operator passes radius_edge and keep_boundary (as keep_surface) to "delaunay"
+# (operators.volume_options)
 VOLUME_METHOD = {"DELAUNAY": "delaunay", "OCTREE": "octree", "ADVANCING_FRONT": "aft"}
 TRI_METHODS = tuple(PLANAR_METHOD)
 TET_METHODS = tuple(VOLUME_METHOD)
@@ -83,7 +84,8 @@ class GenerateSettings:
     max_area: FloatProperty(name="Maximum Area", description="Largest triangle area (0: no bound)", default=0.0, min=0.0)
     keep_boundary: BoolProperty(
         name="Keep Boundary",
-        description="Keep the boundary edges as they are instead of dividing them by the size",
+        description="Keep the boundary edges as they are instead of dividing them by the size (Delaunay tetrahedra: "
+                    "keep the surface's triangles as they are, points added inside only, like TetGen's -Y)",
         default=False,
     )
     smooth: BoolProperty(name="Smooth", description="Smooth and swap edges after meshing (never inverts a triangle)", default=False)
@@ -103,7 +105,7 @@ class GenerateSettings:
 
 # the settings each element type uses (the panel draws these; method and element type always)
 TRI_SETTINGS = ("size", "min_angle", "max_area", "keep_boundary", "smooth")
-TET_SETTINGS = {"OCTREE": ("size", "graded"), "DELAUNAY": ("size", "radius_edge"), "ADVANCING_FRONT": ("size",)}
+TET_SETTINGS = {"OCTREE": ("size", "graded"), "DELAUNAY": ("size", "radius_edge", "keep_boundary"), "ADVANCING_FRONT": ("size",)}
 
 
 def generate_fields(settings) -> tuple:

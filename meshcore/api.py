@@ -177,8 +177,9 @@ def volume_mesh(surface, method: str = "octree", size=None, progress=None, radiu
     - ``graded`` (octree): finest cubes of side ``size`` (None: ``tet.stuffing.surface_spacing``) near the
       surface, coarser inside; a ``sizing.SizeField`` as ``size`` grades too;
     - ``radius_edge`` (delaunay): circumradius over shortest edge, default 1.4 (TetGen's -q), at least 1;
-    - ``keep_surface`` (delaunay): no point added on the surface (TetGen's -Y), refused with one sentence when
-      the surface's triangles are not faces of its vertices' Delaunay tetrahedralisation.
+    - ``keep_surface`` (delaunay): no point added on the surface (TetGen's -Y): the triangles the Delaunay
+      tetrahedralisation lacks are recovered by re-tetrahedralised cavities (``tet.constrained``); refused with
+      one sentence when that would leave tetrahedra flat to rounding.
     The surface is checked first (``tet.surface.closed_surface``); an open, non-manifold, misoriented or
     self-intersecting one is a MeshError naming the first defect.  Each material region (nested shells) is
     the tetrahedra's entity and "region" cell data; boundary triangles are grouped by input entity or shell.

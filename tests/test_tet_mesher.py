@@ -253,8 +253,9 @@ def test_schoenhardt_needs_steiner_points():
     mesh, rep = delaunay_mesh(s)
     check_mesh(mesh, s)
     assert rep.surface_steiner > 0
-    with pytest.raises(MeshError, match="keep_surface"):
-        delaunay_mesh(s, keep_surface=True)
+    kept, rep = delaunay_mesh(s, keep_surface=True)  # a point inside instead (tests/test_tet_keep_surface.py)
+    check_mesh(kept, s)
+    assert rep.surface_steiner == 0 and rep.recovery_steiner >= 1
 
 
 def test_keep_surface_when_the_surface_is_delaunay():

@@ -27,7 +27,15 @@ circumcentre, in refinement) and refuses the point when a face marked in
 subfacet is encroached (the point lies in the intersection of the two balls,
 which is inside the subfacet's equatorial ball), so no protected face is ever
 destroyed and every cavity stays within one region.  An accepted cavity is the
-whole Delaunay cavity, so the result is still Delaunay.
+whole Delaunay cavity, so the result is still Delaunay.  After a constrained
+recovery (``tet.constrained``) the mesh is not Delaunay and a cavity of
+conflicts may not be star-shaped from the point: protected insertion then
+grows the cavity from the tetrahedron holding the point, lets a marked face
+in conflict bound it (the surface cannot be split there, so refusing would
+stop refinement at the first layer) and shrinks it until it is star-shaped
+from the point; a point whose own tetrahedron has a face it does not see, or
+that lies in another region, is refused (``NOT_STAR``).  Every new
+tetrahedron is positive (checked by exact ``orient3d`` in any case).
 """
 
 import numpy as np
@@ -47,25 +55,29 @@ ENCROACHED = 2
 FULL = 4
 LOST = 5
 TOO_BIG = 6
+NOT_STAR = 7  # protected insertion: the cavity is not star-shaped from the point (a non-Delaunay mesh)
+
+WALL_BALL = 1.0  # with walls (keep_surface), the fraction of a subfacet's equatorial ball a point may not enter
 
 _JIT = dict(cache=True, nogil=True)
 _WORK = 1 << 16
 
 
 @njit(**_JIT)
-def _in_diametral_ball(P, a, b, p):
+def _in_diametral_ball(P, a, b, p, f2=1.0):
     r2 = 0.0
     d2 = 0.0
     for k in range(3):
         m = 0.5 * (P[a, k] + P[b, k])
         r2 += (P[b, k] - P[a, k]) ** 2
         d2 += (P[p, k] - m) ** 2
-    return d2 < 0.25 * r2 * (1.0 - 1e-12)
+    return d2 < 0.25 * f2 * r2 * (1.0 - 1e-12)
 
 
 @njit(**_JIT)
-def _in_equatorial_ball(P, a, b, c, p):
-    """p strictly inside the smallest ball through triangle (a, b, c), in floating point."""
+def _in_equatorial_ball(P, a, b, c, p, f2=1.0):
+    """p strictly inside the smallest ball through triangle (a, b, c) (its radius scaled by sqrt(f2)), in
+    floating point."""
     ux, uy, uz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
     vx, vy, vz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
     wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
@@ -79,19 +91,22 @@ def _in_equatorial_ball(P, a, b, c, p):
     oz = ((wx * uy - wy * ux) * vv + (vx * wy - vy * wx) * uu) / (2.0 * ww)
     r2 = ox * ox + oy * oy + oz * oz
     dx, dy, dz = P[p, 0] - P[a, 0] - ox, P[p, 1] - P[a, 1] - oy, P[p, 2] - P[a, 2] - oz
-    return dx * dx + dy * dy + dz * dz < r2 * (1.0 - 1e-12)
+    return dx * dx + dy * dy + dz * dz < f2 * r2 * (1.0 - 1e-12)
 
 
 @njit(**_JIT)
 def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface, fverts, newt,
-                  hkey, hval, hused, face, inf, out_face, segs):
+                  hkey, hval, hused, face, inf, out_face, segs, walls=False):
     """Insert point p.  protect: grow from tetrahedron ``hint`` (which must conflict) and refuse on a marked face;
     else locate p by a visibility walk from ``hint`` (or the last tetrahedron made).  Returns the status;
     ``out_face`` gets the refusing face's three vertices and its mark (or a subsegment's two ends, -1 and the
-    mark), or the duplicate vertex.  ``segs``: sorted keys min * (inf + 1) + max of the subsegments."""
+    mark), or the duplicate vertex.  ``segs``: sorted keys min * (inf + 1) + max of the subsegments.  ``walls``
+    (protected insertion into a constrained tetrahedralisation): the cavity grows from the tetrahedron holding
+    p (located by the walk from ``hint``; refused unless it is in hint's region), a marked face in conflict
+    bounds it instead of refusing the point, and it is shrunk until p sees every border face strictly."""
     nt = ctr[0]
     start = -1
-    if protect:
+    if protect and not walls:
         start = hint
     else:
         t = hint
@@ -132,6 +147,22 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 if P[q, 0] == P[p, 0] and P[q, 1] == P[p, 1] and P[q, 2] == P[p, 2]:
                     out_face[0] = q
                     return DUPLICATE
+        if protect and (_ghost_slot(tet, start, inf) >= 0 or region[start] != region[hint]):
+            return NOT_STAR  # with walls: the point lies outside its tetrahedron's region
+        if walls:
+            # a shrunk cavity leaves tetrahedra the point conflicts with: their circumcentres, equal to it up to
+            # rounding, would come back as near-duplicate nodes
+            e2 = 0.0
+            for i in range(4):
+                for j in range(i + 1, 4):
+                    a, b = tet[4 * start + i], tet[4 * start + j]
+                    e2 = max(e2, (P[a, 0] - P[b, 0]) ** 2 + (P[a, 1] - P[b, 1]) ** 2 + (P[a, 2] - P[b, 2]) ** 2)
+            for i in range(4):
+                q = tet[4 * start + i]
+                d2 = (P[q, 0] - P[p, 0]) ** 2 + (P[q, 1] - P[p, 1]) ** 2 + (P[q, 2] - P[p, 2]) ** 2
+                if d2 <= 1e-12 * e2:
+                    out_face[0] = q
+                    return DUPLICATE
     # -- cavity
     stamp = ctr[2] + 1
     ctr[2] = stamp
@@ -155,6 +186,13 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     return ENCROACHED
                 continue
             if _conflict(P, tet, adj, u, p, inf, face):
+                if protect and cons[e] >= 0 and walls:
+                    # constrained insertion: the cavity stops at the marked face (a border face, never crossed)
+                    if nb_ >= bface.shape[0]:
+                        return TOO_BIG
+                    bface[nb_] = e
+                    nb_ += 1
+                    continue
                 if protect and cons[e] >= 0:
                     out_face[0] = tet[4 * t + face[i, 0]]
                     out_face[1] = tet[4 * t + face[i, 1]]
@@ -171,9 +209,64 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     return TOO_BIG
                 bface[nb_] = e
                 nb_ += 1
+    if walls:
+        # the cavity of conflicts in a constrained (non-Delaunay) tetrahedralisation need not be star-shaped
+        # from p: a cavity tetrahedron with a border face p does not see strictly leaves the cavity (the one
+        # holding p never does: then the point is refused), and what stays connected to p's is the cavity
+        while True:
+            nb_ = 0
+            cut = False
+            for j in range(nc):
+                t = cavity[j]
+                for i in range(4):
+                    e = 4 * t + i
+                    u = adj[e] >> 2
+                    if mark[u] == stamp:
+                        if cons[e] >= 0:
+                            out_face[0] = tet[4 * t + face[i, 0]]
+                            out_face[1] = tet[4 * t + face[i, 1]]
+                            out_face[2] = tet[4 * t + face[i, 2]]
+                            out_face[3] = cons[e]
+                            return ENCROACHED
+                        continue
+                    if not _beyond(P, tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]],
+                                   p) < 0.0:
+                        if t == start:
+                            return NOT_STAR
+                        cut = True
+                    if nb_ >= bface.shape[0]:
+                        return TOO_BIG
+                    bface[nb_] = e
+                    nb_ += 1
+            if not cut:
+                break
+            for j in range(nb_):  # take out every tetrahedron with a face p does not see
+                f = bface[j]
+                t, i = f >> 2, f & 3
+                if not _beyond(P, tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]], p) < 0.0:
+                    mark[t] = 0
+            old = stamp
+            stamp = ctr[2] + 1
+            ctr[2] = stamp
+            cavity[0] = start
+            mark[start] = stamp
+            nc = 1
+            top = 0
+            while top < nc:
+                t = cavity[top]
+                top += 1
+                for i in range(4):
+                    u = adj[4 * t + i] >> 2
+                    if mark[u] == old and cons[4 * t + i] < 0:
+                        mark[u] = stamp
+                        cavity[nc] = u
+                        nc += 1
     if protect:
         # Shewchuk's encroachment: a point inside the equatorial ball of a subfacet on the cavity's border
-        # is refused too (inserting it would leave an edge much shorter than the subfacet next to it)
+        # is refused too (inserting it would leave an edge much shorter than the subfacet next to it); with
+        # walls the surface is kept, no subfacet would be split instead, so only points in the inner part of
+        # the ball (radius WALL_BALL times) are refused: the interior refines, the layer at the surface stays
+        f2 = WALL_BALL ** 2 if walls else 1.0
         for j in range(nb_):
             f = bface[j]
             if cons[f] < 0:
@@ -184,12 +277,18 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 x, y = (a, b, c)[q], (b, c, a)[q]
                 key = np.int64(min(x, y)) * np.int64(inf + 1) + np.int64(max(x, y))
                 pos = np.searchsorted(segs, key)
-                if pos < segs.shape[0] and segs[pos] == key and _in_diametral_ball(P, x, y, p):
+                if pos < segs.shape[0] and segs[pos] == key and _in_diametral_ball(P, x, y, p, f2):
                     out_face[0], out_face[1], out_face[2], out_face[3] = x, y, -1, cons[f]
                     return ENCROACHED
-            if _in_equatorial_ball(P, a, b, c, p):
+            if _in_equatorial_ball(P, a, b, c, p, f2):
                 out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[f]
                 return ENCROACHED
+        # a safeguard: every new tetrahedron positive (on a Delaunay tetrahedralisation this always holds)
+        for j in range(nb_):
+            f = bface[j]
+            t, i = f >> 2, f & 3
+            if not _beyond(P, tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]], p) < 0.0:
+                return NOT_STAR
     if 4 * (nt + nb_ + 1) > tet.shape[0] or 4 * nb_ > hkey.shape[0]:
         return FULL
     # -- fill: one tetrahedron (p, a, b, c) per border face (a, b, c); border faces read before slots are reused
@@ -306,7 +405,7 @@ def _circumcentre(P, a, b, c, d):
 
 @njit(**_JIT)
 def _insert_centres(P, npts, cand, k0, ne, tet, adj, cons, region, fresh, ctr, free, mark, face, inf, enc, enc_l,
-                    enc_k, segs, ws):
+                    enc_k, segs, ws, walls):
     """Protected insertion of the circumcentres of the candidate tetrahedra cand[k0:] (rows: slot, four
     vertices), skipping those that died or changed.  Returns (points now, inserted, encroached count, the row
     it stopped at: cand's length, or the first row that found the tetrahedron arrays full); ``enc`` gets each
@@ -329,7 +428,7 @@ def _insert_centres(P, npts, cand, k0, ne, tet, adj, cons, region, fresh, ctr, f
         if not _conflict(P, tet, adj, t, npts, inf, face):
             continue
         s = _insert_point(P, npts, t, True, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface, fverts,
-                          newt, hkey, hval, hused, face, inf, of, segs)
+                          newt, hkey, hval, hused, face, inf, of, segs, walls)
         if s == FULL:
             return npts, done, ne, k
         if s == INSERTED:
@@ -391,6 +490,7 @@ class Tetrahedralisation:
         self.P[:n] = P
         self.n = n
         self._ws = None
+        self.constrained = False  # set by tet.constrained: no longer Delaunay, marked faces bound cavities
 
     def _workspace(self):
         # allocated once: clearing the 4 MB hash for every batch of insertions cost more than the batch
@@ -469,7 +569,7 @@ class Tetrahedralisation:
         while True:
             npts, d, ne, k = _insert_centres(self.P, self.n, cand, k, ne, self.tet, self.adj, self.cons, self.region,
                                              self.fresh, self.ctr, self.free, self.mark, FACE, self.inf, enc, enc_l,
-                                             enc_k, segs, self._workspace())
+                                             enc_k, segs, self._workspace(), self.constrained)
             self.n = npts
             done += d
             if k >= len(cand):

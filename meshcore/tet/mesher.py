@@ -10,7 +10,9 @@ variant; docs/tet_mesher.md):
 2. recover the boundary with Steiner points on the surface until every input
    edge and triangle is a union of mesh edges and faces, split subsegments
    and (with ``gabriel``) subfacets that surface points encroach, flood the
-   regions (``tet.recover``);
+   regions (``tet.recover``); with ``keep_surface`` (TetGen's -Y) no point goes
+   on the surface: the missing input triangles are recovered by
+   re-tetrahedralising the cavities around them (``tet.constrained``);
 3. refine: circumcentres of tetrahedra with radius-edge ratio above
    ``radius_edge`` or larger than ``size`` (``tet.refine``);
 4. improve: 2-3 and 3-2 flips and smoothing by the smallest dihedral angle
@@ -25,7 +27,9 @@ nodes (3, region).  Every boundary triangle lies in one input triangle and
 together they cover each exactly; the tetrahedra fill the solid (positive
 volumes by exact ``orient3d``, conforming, closed outward boundary).  Before
 step 4 the tetrahedra are Delaunay (no mesh node strictly inside any
-circumsphere); ``improve=False`` keeps them so.
+circumsphere; not so after a constrained recovery); ``improve=False`` keeps
+them so.  With ``keep_surface`` the boundary triangles are the input
+triangles themselves.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import MeshError
 from ..mesh import CellBlock, Mesh
 from ..progress import Progress
 from . import slivers
@@ -63,6 +68,7 @@ class DelaunayReport:
     flips32: int
     moves: int
     keep_surface: bool
+    recovery_steiner: int = 0  # keep_surface: interior points the constrained recovery added
     times: dict = field(default_factory=dict)
 
     @property
@@ -74,7 +80,8 @@ class DelaunayReport:
             f"Delaunay mesher: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
             f"boundary triangles in {self.seconds:.2f} s.",
             f"Input {self.input_vertices:,} vertices and {self.input_triangles:,} triangles; "
-            f"{self.surface_steiner:,} Steiner points on the surface, {self.interior_points:,} inside.",
+            f"{self.surface_steiner:,} Steiner points on the surface, {self.interior_points:,} inside"
+            + (f", {self.recovery_steiner:,} more inside for the constrained recovery." if self.keep_surface else "."),
             f"Radius-edge bound {self.radius_edge:g}: {self.above_bound:,} tetrahedra above it (next to small "
             f"input angles) after {self.refine_rounds} rounds.",
             f"Dihedral angles {self.min_dihedral:.2f} to {self.max_dihedral:.2f} degrees (smallest "
@@ -90,8 +97,10 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     - ``radius_edge``: the bound B on circumradius / shortest edge (TetGen's -q), at least 1;
     - ``size``: None, a number h (edge length: a tetrahedron is split when its circumradius exceeds the
       regular tetrahedron's of edge h), or a callable h(points (k, 3)) -> (k,);
-    - ``keep_surface``: add no point on the surface (TetGen's -Y); works when the input triangles are
-      faces of the Delaunay tetrahedralisation of the vertices, else a MeshError says so;
+    - ``keep_surface``: add no point on the surface (TetGen's -Y): missing input triangles are recovered by
+      re-tetrahedralising the cavities around them (``tet.constrained``, interior Steiner points only where
+      a cavity needs one); a MeshError when that would leave a tetrahedron flat to rounding inside (quads
+      planar only up to rounding);
     - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
     - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra);
     - ``gabriel``: also split every subsegment and subfacet a surface vertex encroaches, before refinement and
@@ -129,6 +138,15 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
         q = slivers.qualities(P, T)
         sv = slivers.SliverStats(min_dihedral_before=float(q.min()), min_dihedral_after=float(q.min()))
     times["improve"] = time.perf_counter() - t
+    if keep_surface and len(T):
+        from .aft import _mean_ratio
+        from .front import ETA_FLAT
+
+        flat = int(np.count_nonzero(_mean_ratio(P, T) < ETA_FLAT))
+        if flat:
+            raise MeshError(f"The surface cannot be kept as it is: {flat:,} tetrahedra inside would be flat to "
+                            "rounding (quadrilaterals of the surface that are planar only up to rounding, split "
+                            "along the diagonal the tetrahedralisation lacks); mesh without keep_surface.")
     # compact the nodes
     used = np.zeros(len(P), dtype=np.bool_)
     used[T.ravel()] = True
@@ -153,5 +171,6 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
         interior_points=st.interior_points, tetrahedra=len(T), boundary_triangles=len(tri), nodes=len(points),
         radius_edge=B, above_bound=st.above_bound, refine_rounds=st.rounds,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
-        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface, times=times)
+        flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface,
+        recovery_steiner=conf.constrained.steiner if conf.constrained is not None else 0, times=times)
     return mesh, report

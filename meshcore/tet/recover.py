@@ -57,10 +57,12 @@ the facet's plane by exact ``orient3d``): inside that face's shell it is the
 shell's region (``ClosedSurface.region_of_shell``, -1 for a cavity), outside
 it the region inside the shell's parent (0 without one).
 
-keep_surface (TetGen's -Y) is supported only when no Steiner point is needed on
-the surface: when the Delaunay tetrahedralisation of the vertices already has
-every input triangle as a face.  Otherwise a MeshError says how many are
-missing (constrained recovery with interior Steiner points only is not done).
+keep_surface (TetGen's -Y) adds no point on the surface: the input triangles
+the Delaunay tetrahedralisation of the vertices lacks are recovered by
+re-tetrahedralising the cavities around them (``tet.constrained``), with
+interior Steiner points only where a cavity piece has no tetrahedralisation
+of its own vertices (Schönhardt's polyhedron).  The tetrahedralisation is then
+no longer Delaunay; refinement's protected insertion stays valid on it.
 """
 
 from __future__ import annotations
@@ -639,6 +641,7 @@ class Conforming:
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
+        self.constrained = None  # tet.constrained's counts, once it ran (keep_surface)
         self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
@@ -818,10 +821,18 @@ class Conforming:
             if not len(miss_seg) and not len(incomplete):
                 return self
             if self.keep_surface:
-                raise MeshError(f"The surface cannot be kept as it is: {len(miss_seg):,} input edges and "
-                                f"{len(incomplete):,} input triangles are not in the Delaunay tetrahedralisation "
-                                "of its vertices, and recovering them without surface Steiner points (TetGen's "
-                                "-Y) is not implemented; mesh without keep_surface.")
+                # constrained recovery: cavities re-tetrahedralised, interior points only (tet.constrained)
+                if self.constrained is not None:
+                    raise MeshError(f"Internal error: {len(incomplete):,} input triangles are still missing after "
+                                    "the constrained recovery.")
+                from .constrained import recover_constrained
+
+                # no point is added on the surface, so no tetrahedron is flat by rounding: a sliver on a quad that
+                # is planar only up to rounding (a torus's) is a real one and bounds the facets like any other
+                self.group = np.arange(len(self.T), dtype=np.int64)
+                self.tz.fresh[: self.tz.ctr[0]] = True
+                self.constrained = recover_constrained(self, self.progress)
+                continue
             if self.progress is not None:
                 self.progress.update("boundary recovery", min(0.9, rnd / 50))
             if len(miss_seg):

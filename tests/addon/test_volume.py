@@ -415,6 +415,19 @@ def drawn(automesh):
     return [n for k, n in log if k == "prop"], [n for k, n in log if k == "operator"]
 
 
+def test_delaunay_tetrahedra_can_keep_the_surface_triangles(scene, automesh):
+    """keep_boundary for DELAUNAY tetrahedra (TetGen's -Y): the boundary triangles are the cube's own (its 12
+    triangles, no node added on the surface), the volume exact."""
+    cube = two_material_cube()
+    select_only(cube)
+    assert bpy.ops.automesh.generate(element_type="TET", method="DELAUNAY", size=0, keep_boundary=True) == {"FINISHED"}
+    mesh = tets_of(automesh, bpy.context.active_object, world=False)
+    P, T, B = mesh.points, mesh.cells_of("tetra"), mesh.cells_of("triangle")
+    assert len(B) == 12 and len(np.unique(B)) == 8
+    assert np.allclose(np.abs(P[np.unique(B)]), 1.0)  # the cube's corners only
+    assert volumes(P, T).sum() == pytest.approx(8.0, rel=1e-9) and (volumes(P, T) > 0).all()
+
+
 def test_the_panel_shows_tet_settings_view_controls_and_export(volume_cube, automesh):
     settings = bpy.context.scene.automesh
     settings.method = "FRONTAL"
@@ -426,7 +439,8 @@ def test_the_panel_shows_tet_settings_view_controls_and_export(volume_cube, auto
     assert {"automesh.generate", "automesh.export"} <= set(ops)
     assert "mode" in props and "metric" in props and "offset" not in props
     settings.method = "DELAUNAY"  # makes tetrahedra too, bounded by the radius-edge ratio
-    assert "radius_edge" in drawn(automesh)[0] and not {"min_angle", "graded"} & set(drawn(automesh)[0])
+    assert {"radius_edge", "keep_boundary"} <= set(drawn(automesh)[0])
+    assert not {"min_angle", "graded"} & set(drawn(automesh)[0])
     _, new = volume_cube
     new.automesh_volume.mode = "CUT"
     props = drawn(automesh)[0]
