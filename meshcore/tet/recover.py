@@ -552,15 +552,30 @@ def _split_rule(P, P0, T, tri_e, order, start, su, sv, facets, cc, A):
     return segs[:ns], inner, rad
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _circumcentres(A, B, C):
+    """Circumcentres of the triangles (A[j], B[j], C[j]) in space: a + ((w x u) |v|^2 + (v x w) |u|^2) / (2 |w|^2)
+    with u = b - a, v = c - a, w = u x v (NaN or infinite for a degenerate triangle)."""
+    k = A.shape[0]
+    out = np.empty((k, 3))
+    for j in range(k):
+        ux, uy, uz = B[j, 0] - A[j, 0], B[j, 1] - A[j, 1], B[j, 2] - A[j, 2]
+        vx, vy, vz = C[j, 0] - A[j, 0], C[j, 1] - A[j, 1], C[j, 2] - A[j, 2]
+        wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        ww2 = 2.0 * (wx * wx + wy * wy + wz * wz)
+        uu, vv = ux * ux + uy * uy + uz * uz, vx * vx + vy * vy + vz * vz
+        out[j, 0] = A[j, 0] + ((wy * uz - wz * uy) * vv + (vy * wz - vz * wy) * uu) / ww2
+        out[j, 1] = A[j, 1] + ((wz * ux - wx * uz) * vv + (vz * wx - vx * wz) * uu) / ww2
+        out[j, 2] = A[j, 2] + ((wx * uy - wy * ux) * vv + (vx * wy - vy * wx) * uu) / ww2
+    return out
+
+
 def _circumcentre3(a, b, c):
-    """Circumcentres of triangles (k, 3) x 3 in space."""
-    u, v = b - a, c - a
-    w = np.cross(u, v)
-    ww = np.einsum("ij,ij->i", w, w)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = (np.cross(w, u) * np.einsum("ij,ij->i", v, v)[:, None]
-             + np.cross(v, w) * np.einsum("ij,ij->i", u, u)[:, None]) / (2.0 * ww)[:, None]
-    return a + x
+    """Circumcentres of triangles (k, 3) x 3 in space (``_circumcentres``; numpy's cross products cost more
+    in call overhead than these few rows in arithmetic)."""
+    f = np.float64
+    return _circumcentres(np.ascontiguousarray(a, dtype=f).reshape(-1, 3), np.ascontiguousarray(b, dtype=f).reshape(-1, 3),
+                          np.ascontiguousarray(c, dtype=f).reshape(-1, 3))
 
 
 class Conforming:

@@ -72,25 +72,43 @@ class RefineStats:
     log: list = None  # per round: (candidates, inserted, refused, surface points added)
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _tet_measures(P, T):
+    k = T.shape[0]
+    o = np.empty((k, 3))
+    R = np.empty(k)
+    lmin = np.empty(k)
+    for j in range(k):
+        a, b, c, d = T[j, 0], T[j, 1], T[j, 2], T[j, 3]
+        bx, by, bz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+        cx, cy, cz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
+        dx, dy, dz = P[d, 0] - P[a, 0], P[d, 1] - P[a, 1], P[d, 2] - P[a, 2]
+        lb, lc, ld = bx * bx + by * by + bz * bz, cx * cx + cy * cy + cz * cz, dx * dx + dy * dy + dz * dz
+        cdx, cdy, cdz = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
+        dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
+        bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+        det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
+        ox = (lb * cdx + lc * dbx + ld * bcx) / det
+        oy = (lb * cdy + lc * dby + ld * bcy) / det
+        oz = (lb * cdz + lc * dbz + ld * bcz) / det
+        e2 = min(lb, lc, ld, (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2,
+                 (dx - bx) ** 2 + (dy - by) ** 2 + (dz - bz) ** 2, (dx - cx) ** 2 + (dy - cy) ** 2 + (dz - cz) ** 2)
+        o[j, 0], o[j, 1], o[j, 2] = P[a, 0] + ox, P[a, 1] + oy, P[a, 2] + oz
+        R[j] = np.sqrt(ox * ox + oy * oy + oz * oz)
+        lmin[j] = np.sqrt(e2)
+    return o, R, lmin
+
+
 def tet_measures(P, T):
-    """(circumcentres (m, 3), circumradii, shortest edges) of tetrahedra T of points P, in floating point."""
-    a = P[T[:, 0]]
-    b, c, d = P[T[:, 1]] - a, P[T[:, 2]] - a, P[T[:, 3]] - a
-    lb, lc, ld = (np.einsum("ij,ij->i", x, x) for x in (b, c, d))
-    cd, db, bc = np.cross(c, d), np.cross(d, b), np.cross(b, c)
-    det = 2.0 * np.einsum("ij,ij->i", b, cd)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        o = (lb[:, None] * cd + lc[:, None] * db + ld[:, None] * bc) / det[:, None]
-    R = np.linalg.norm(o, axis=1)
-    e = [b, c, d, c - b, d - b, d - c]
-    lmin = np.sqrt(np.min([np.einsum("ij,ij->i", x, x) for x in e], axis=0))
-    return a + o, R, lmin
+    """(circumcentres (m, 3), circumradii, shortest edges) of tetrahedra T of points P, in floating point: the
+    centre is a + (|b'|^2 (c' x d') + |c'|^2 (d' x b') + |d'|^2 (b' x c')) / (2 b' . (c' x d')) with x' = x - a."""
+    return _tet_measures(np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(T, dtype=np.int64))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _material_measures(P, tet, region, nt, inf):
     """Slots, circumradii and shortest edges of the live material tetrahedra (region > 0), in one pass over the
-    flat arrays (``tet_measures``' formulas; a tetrahedron flat in floating point gets an infinite or NaN
+    flat arrays (``_tet_measures``' formulas; a tetrahedron flat in floating point gets an infinite or NaN
     radius, as there: its circumcentre is then never inserted)."""
     k = 0
     for t in range(nt):
@@ -140,27 +158,52 @@ def _radius_limit(size, centres):
     return h * REGULAR_RADIUS
 
 
+@njit(cache=True, nogil=True)
+def _apices(P, T, E, kind, ident, on_edge):
+    """``small_angle_apices``' rows: for each tetrahedron its shortest edge (u, v) (the first shortest of the
+    pairs 01 02 03 12 13 23) and the apex z, or -1."""
+    m = T.shape[0]
+    z = np.full(m, -1, dtype=np.int64)
+    uu = np.empty(m, dtype=np.int64)
+    vv = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        best = np.inf
+        u = v = -1
+        for i in range(4):
+            for j in range(i + 1, 4):
+                x, y = T[t, i], T[t, j]
+                d2 = (P[x, 0] - P[y, 0]) ** 2 + (P[x, 1] - P[y, 1]) ** 2 + (P[x, 2] - P[y, 2]) ** 2
+                if d2 < best or u < 0:
+                    best, u, v = d2, x, y
+        uu[t], vv[t] = u, v
+        if kind[u] != on_edge or kind[v] != on_edge or ident[u] == ident[v]:
+            continue
+        a0, a1 = E[ident[u], 0], E[ident[u], 1]
+        b0, b1 = E[ident[v], 0], E[ident[v], 1]
+        if a0 == b0 or a0 == b1:
+            w = a0
+        elif a1 == b0 or a1 == b1:
+            w = a1
+        else:
+            continue
+        if T[t, 0] != w and T[t, 1] != w and T[t, 2] != w and T[t, 3] != w:
+            continue
+        ou = a1 if a0 == w else a0
+        ov = b1 if b0 == w else b0
+        dot = 0.0
+        for q in range(3):
+            dot += (P[ou, q] - P[w, q]) * (P[ov, q] - P[w, q])
+        if dot > 0.0:  # the input angle at w is below 90 degrees
+            z[t] = w
+    return z, uu, vv
+
+
 def small_angle_apices(conf, T):
     """For tetrahedra T (m, 4): (z, u, v) where the shortest edge (u, v) joins points on two input edges that
     meet at the input vertex z below 90 degrees and z is a vertex of the tetrahedron (its face (z, u, v) holds
     that input angle); z = -1 elsewhere."""
     conf._label(np.zeros(0, dtype=np.int64), 0, 0)  # labels for the interior points too (kind -1)
-    P, E, kind, ident = conf.tz.P, conf.E, conf.kind, conf.ident
-    rows = np.arange(len(T))
-    pairs = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
-    d = P[T[:, pairs[:, 0]]] - P[T[:, pairs[:, 1]]]
-    j = np.argmin(np.einsum("ijk,ijk->ij", d, d), axis=1)
-    u, v = T[rows, pairs[j, 0]], T[rows, pairs[j, 1]]
-    ok = (kind[u] == ON_EDGE) & (kind[v] == ON_EDGE) & (ident[u] != ident[v])
-    a, b = E[np.where(ok, ident[u], 0)], E[np.where(ok, ident[v], 0)]
-    z = np.where((a[:, 0] == b[:, 0]) | (a[:, 0] == b[:, 1]), a[:, 0],
-                 np.where((a[:, 1] == b[:, 0]) | (a[:, 1] == b[:, 1]), a[:, 1], -1))
-    ok &= (z >= 0) & (T == z[:, None]).any(axis=1)
-    z = np.maximum(z, 0)
-    ou = np.where(a[:, 0] == z, a[:, 1], a[:, 0])
-    ov = np.where(b[:, 0] == z, b[:, 1], b[:, 0])
-    ok &= np.einsum("ij,ij->i", P[ou] - P[z], P[ov] - P[z]) > 0.0
-    return np.where(ok, z, -1), u, v
+    return _apices(conf.tz.P, np.ascontiguousarray(T, dtype=np.int64), conf.E, conf.kind, conf.ident, ON_EDGE)
 
 
 def _trapped(refused, z, u, v):
