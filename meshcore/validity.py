@@ -1117,8 +1117,10 @@ def _type_name(types: dict) -> str:
 # -- entry points -----------------------------------------------------------------------
 
 
-def check(mesh: Mesh, tol: float = TOL) -> ValidityReport:
-    """Every validity check of the module docstring; ``tol`` is the relative tolerance of docs/validity.md."""
+def check(mesh: Mesh, tol: float = TOL, classify: bool = True) -> ValidityReport:
+    """Every validity check of the module docstring; ``tol`` is the relative tolerance of docs/validity.md.
+    ``classify=False`` leaves ``classification`` empty (the defects are the same; a caller that only needs the
+    verdict skips the size and shape statistics)."""
     a = _Analysis(mesh, tol)
     f = a.facets
     inverted, degenerate = a.corner_status
@@ -1139,7 +1141,7 @@ def check(mesh: Mesh, tol: float = TOL) -> ValidityReport:
         nonmanifold_edges=a.nonmanifold_edges,
         boundary_loops=cycles,
         loop_kinds=kinds,
-        classification=a.classify(),
+        classification=a.classify() if classify else {},
         tol=a.tol,
     )
 

@@ -578,6 +578,13 @@ def _circumcentre3(a, b, c):
                           np.ascontiguousarray(c, dtype=f).reshape(-1, 3))
 
 
+def _cross(p, q):
+    """p x q of two 3-vectors in scalars (numpy's cross, same products and differences, costs more in calls)."""
+    p0, p1, p2 = float(p[0]), float(p[1]), float(p[2])
+    q0, q1, q2 = float(q[0]), float(q[1]), float(q[2])
+    return np.array([p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0])
+
+
 class Conforming:
     """A Delaunay tetrahedralisation of a closed surface's points with its boundary recovered; see the module
     docstring.  Points 0..n0-1 of ``tz`` are the surface's (used) vertices, the next eight a far box."""
@@ -630,6 +637,7 @@ class Conforming:
         self.se = np.arange(ne, dtype=np.int64)
         self.sa, self.sb = np.zeros(ne), np.ones(ne)
         self.inside = [[] for _ in range(m)]
+        self.n_inside = np.zeros(m, dtype=np.int64)  # len(self.inside[f]), kept as an array
         self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
         self.steiner_surface = 0
         self.progress = progress
@@ -654,6 +662,7 @@ class Conforming:
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
+        self._frame = {}
         self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
@@ -756,6 +765,7 @@ class Conforming:
         self._label(ids, IN_FACET, facets)
         for i, f in zip(ids.tolist(), facets.tolist()):
             self.inside[f].append(i)
+        np.add.at(self.n_inside, facets, 1)
         return ids
 
     def insert(self, ids):
@@ -785,45 +795,55 @@ class Conforming:
         self.dirty[:] = False
         miss_seg = np.flatnonzero(~present)
         b = np.bincount(self.se, minlength=len(self.E))[self.tri_e].sum(axis=1)
-        i = np.array([len(x) for x in self.inside])
-        want = 2 * i + b - 2
+        want = 2 * self.n_inside + b - 2
         if (count > want).any():
             raise MeshError("Internal error: more mesh faces lie in an input triangle than a triangulation has.")
         return miss_seg, np.flatnonzero(count < want)
 
+    def _frame_of(self, f):
+        """An orthonormal frame (u, v) of input triangle f's plane, u along its first edge (kept: a facet stays
+        incomplete for several rounds)."""
+        fr = self._frame.get(f)
+        if fr is None:
+            a, b, c = self.P0[self.T[f]]
+            u = b - a
+            u /= np.linalg.norm(u)
+            v = _cross(_cross(b - a, c - a), u)
+            v /= np.linalg.norm(v)
+            fr = self._frame[f] = (u, v)
+        return fr
+
     def _missing_triangles(self, facets):
-        """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face."""
+        """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face (and not
+        flat: three points on one edge of the facet)."""
         faces = self.faces
-        have = {tuple(r) for r in np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1).tolist()}
+        hv = np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1)
         order, start = self._subsegments_by_edge()
         P = self.tz.P
         out_f, out_t = [], []
         for f in facets.tolist():
             ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
             ids = np.unique(np.concatenate([self.T[f], self.su[ks], self.sv[ks], np.array(self.inside[f], dtype=np.int64)]))
-            a, b, c = self.P0[self.T[f]]
-            u = b - a
-            u /= np.linalg.norm(u)
-            nrm = np.cross(b - a, c - a)
-            v = np.cross(nrm, u)
-            v /= np.linalg.norm(v)
-            X = P[ids] - a
+            u, v = self._frame_of(f)
+            X = P[ids] - self.P0[self.T[f, 0]]
             tris = ids[delaunay_2d(np.column_stack([X @ u, X @ v]))]
-            for t in tris.tolist():
-                key = tuple(sorted(t))
-                if key in have:
-                    continue
-                if self._flat(t, f):
-                    continue
-                out_f.append(f)
-                out_t.append(t)
-        return np.array(out_f, dtype=np.int64), np.array(out_t, dtype=np.int64).reshape(-1, 3)
-
-    def _flat(self, t, f):
-        for e in self.tri_e[f]:
-            if all((self.kind[x] == 0 and x in self.E[e]) or (self.kind[x] == 1 and self.ident[x] == e) for x in t):
-                return True
-        return False
+            out_f.append(np.full(len(tris), f, dtype=np.int64))
+            out_t.append(tris)
+        if not out_t:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int64)
+        fs, tris = np.concatenate(out_f), np.concatenate(out_t)
+        # a triangle is a mesh face when its sorted vertex triple is one of the facet faces'
+        _, inv = np.unique(np.vstack([hv, np.sort(tris, axis=1)]), axis=0, return_inverse=True)
+        inv = inv.ravel()
+        keep = ~np.isin(inv[len(hv):], inv[: len(hv)])
+        # flat: every vertex on one edge e of the facet (its end, or a point labelled on e)
+        kind, ident = self.kind[tris], self.ident[tris]
+        for j in range(3):
+            e = self.tri_e[fs, j]
+            on = ((kind == VERTEX) & ((tris == self.E[e, 0][:, None]) | (tris == self.E[e, 1][:, None]))) | (
+                (kind == ON_EDGE) & (ident == e[:, None]))
+            keep &= ~on.all(axis=1)
+        return fs[keep], tris[keep]
 
     def recover(self):
         """Add Steiner points on the surface until every subsegment is an edge and every facet is faces."""

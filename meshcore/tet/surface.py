@@ -66,8 +66,8 @@ def nonmanifold_vertices(T: np.ndarray, n: int) -> np.ndarray:
     ks = keys[order]
     same = np.flatnonzero(ks[1:] == ks[:-1])
     roots = _components(owner[order[same]], owner[order[same + 1]], 3 * m)
-    fans = np.unique(np.column_stack([corner_v, roots]), axis=0)
-    count = np.bincount(fans[:, 0], minlength=n)
+    fans = np.unique(corner_v * (3 * m) + roots)  # one key per (vertex, fan): roots are corner ids < 3 m
+    count = np.bincount(fans // (3 * m), minlength=n)
     return np.flatnonzero(count > 1)
 
 
@@ -161,9 +161,17 @@ def closed_surface(mesh: Mesh, tol: float = validity.TOL) -> ClosedSurface:
     T = triangles_of(mesh)
     P = np.asarray(mesh.points, dtype=np.float64)
     surf = Mesh(P, [CellBlock("triangle", T)])
-    report = validity.check(surf, tol)
+    # the verdict first, without validity's size and shape statistics; a defective surface gets the full
+    # report (its summary describes the mesh too)
+    report = validity.check(surf, tol, classify=False)
+    if not report.valid:
+        report = validity.check(surf, tol)
     bowties = nonmanifold_vertices(T, len(P))
-    open_edges = topology.boundary_facets(surf)[:, :2]
+    # an edge of a closed surface is used by two triangles: only when some edge is used once are the open
+    # edges read out (oriented, as topology gives them)
+    e = np.sort(np.vstack([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    _, uses = np.unique(e[:, 0] * len(P) + e[:, 1], return_counts=True)
+    open_edges = topology.boundary_facets(surf)[:, :2] if (uses == 1).any() else np.zeros((0, 2), dtype=np.int64)
     out = ClosedSurface(T, report, open_edges, bowties)
     if not out.ok:
         return out
