@@ -195,14 +195,15 @@ def _side(P, T, f, d):
 
 
 @njit(**_JIT)
-def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos, face,
-          flat, seen, dirty):
+def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos,
+          face, flat, seen, dirty):
     """For each fresh tetrahedron t (made since the last call; the flag is cleared): cons[4t + i] = the facet of
     each face (or -1), flat[t] for a flat tetrahedron, seen[4t + i] when face i lies in a facet and t is a
     non-flat tetrahedron on that facet's material side.  All three depend on t's vertices' labels alone, which
     never change, so marking only what insertion made gives what marking everything would.  dirty[x] is set for
     the vertices of fresh tetrahedra: the points whose star changed (a Bowyer-Watson cavity's vertices all lie on
-    its border, so they are all in new tetrahedra)."""
+    its border, so they are all in new tetrahedra).  A face whose other tetrahedron is marked already (not fresh)
+    takes that side's facet: the same three labels give the same facet, and each face is looked up once."""
     for t in range(nt):
         if not fresh[t]:
             continue
@@ -235,7 +236,11 @@ def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_s
             if a == inf or b == inf or c == inf:
                 cons[4 * t + i] = -1
                 continue
-            f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
+            o = adj[4 * t + i]
+            if not fresh[o >> 2]:
+                f = cons[o]
+            else:
+                f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
             cons[4 * t + i] = f
             if f < 0 or ghost or flat[t]:
                 continue
@@ -689,7 +694,7 @@ class Conforming:
         if len(self.dirty) < len(tz.P):  # new points count as changed
             self.dirty = np.concatenate([self.dirty, np.ones(len(tz.P) - len(self.dirty), dtype=np.bool_)])
         nt = tz.ctr[0]
-        _mark(tz.P, tz.tet, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e, self.edge_tri,
+        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e, self.edge_tri,
               self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen, self.dirty)
         count = np.zeros(len(self.T), dtype=np.int64)
         self.faces = _facet_faces(tz.tet, tz.cons, self.seen, nt, FACE, count)
