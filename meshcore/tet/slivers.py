@@ -48,6 +48,7 @@ _JIT = dict(cache=True, nogil=True)
 FACE = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
 MARGIN = 1e-3  # degrees
 GOOD = 30.0  # degrees: flips and moves are tried only where the worst tetrahedron they touch is below this
+BAND = 1e-9  # cosines this close to a limit's are decided in degrees (min_dihedral's rounding is far inside)
 
 
 @dataclass
@@ -83,19 +84,52 @@ def _cos(f, g):
 
 
 @njit(**_JIT)
-def min_dihedral(P, a, b, c, d):
-    """The smallest dihedral angle (degrees) of tetrahedron (a, b, c, d), 0 for a flat one.  The dihedral angle
-    at an edge is 180 degrees less the angle between the outward normals of its two faces, so it grows with
-    their dot product: the smallest is one arccos of the smallest dot product (this runs for every
-    tetrahedron a flip or a move touches)."""
+def _min_cos(P, a, b, c, d):
+    """(the largest cosine of a dihedral angle's supplement, clamped to [-1, 1]; False for a flat tetrahedron):
+    the smallest dot product of two outward unit face normals, which ``min_dihedral`` turns into degrees."""
     n0 = _unit_normal(P, b, c, d)  # FACE's faces, opposite a, b, c, d
     n1 = _unit_normal(P, a, d, c)
     n2 = _unit_normal(P, a, b, d)
     n3 = _unit_normal(P, a, c, b)
     if not (n0[3] and n1[3] and n2[3] and n3[3]):
-        return 0.0
+        return -1.0, False
     cs = min(_cos(n0, n1), _cos(n0, n2), _cos(n0, n3), _cos(n1, n2), _cos(n1, n3), _cos(n2, n3))
-    return 180.0 - np.degrees(np.arccos(min(1.0, max(-1.0, cs))))
+    return min(1.0, max(-1.0, cs)), True
+
+
+@njit(**_JIT)
+def _degrees(cs, ok):
+    return 180.0 - np.degrees(np.arccos(cs)) if ok else 0.0
+
+
+@njit(**_JIT)
+def min_dihedral(P, a, b, c, d):
+    """The smallest dihedral angle (degrees) of tetrahedron (a, b, c, d), 0 for a flat one.  The dihedral angle
+    at an edge is 180 degrees less the angle between the outward normals of its two faces, so it grows with
+    their dot product: the smallest is one arccos of the smallest dot product (this runs for every
+    tetrahedron a flip or a move touches)."""
+    cs, ok = _min_cos(P, a, b, c, d)
+    return _degrees(cs, ok)
+
+
+@njit(**_JIT)
+def _beats(cs, ok, limit, climit):
+    """min_dihedral > limit for the tetrahedron whose ``_min_cos`` is (cs, ok), climit = cos(180 - limit):
+    decided on the cosine (the angle grows with it) unless it is within BAND of climit, where the angle is
+    computed as ``min_dihedral`` does, so the answer is always min_dihedral's and the arccos (half the cost of
+    an evaluation) runs only for the close calls."""
+    if not ok:
+        return 0.0 > limit
+    if cs < climit - BAND:
+        return False
+    if cs > climit + BAND:
+        return True
+    return _degrees(cs, ok) > limit
+
+
+@njit(**_JIT)
+def _cos_limit(limit):
+    return np.cos(np.radians(180.0 - limit))
 
 
 @njit(**_JIT)
@@ -161,9 +195,14 @@ def _flip23(P, T, nbr, reg, q, t, i, s, margin, apply):
     old = min(q[t], q[u])
     if not (_positive(P, x, y, d, e) and _positive(P, y, z, d, e) and _positive(P, z, x, d, e)):
         return -1.0
-    q1 = min_dihedral(P, x, y, d, e)
-    q2 = min_dihedral(P, y, z, d, e)
-    q3 = min_dihedral(P, z, x, d, e)
+    c1, o1 = _min_cos(P, x, y, d, e)
+    c2, o2 = _min_cos(P, y, z, d, e)
+    c3, o3 = _min_cos(P, z, x, d, e)
+    limit = old + margin
+    climit = _cos_limit(limit)
+    if not (_beats(c1, o1, limit, climit) and _beats(c2, o2, limit, climit) and _beats(c3, o3, limit, climit)):
+        return -1.0
+    q1, q2, q3 = _degrees(c1, o1), _degrees(c2, o2), _degrees(c3, o3)
     new = min(q1, min(q2, q3))
     if new <= old + margin:
         return -1.0
@@ -260,8 +299,13 @@ def _flip32(P, T, nbr, q, a, b, t1, t2, t3, margin, apply):
     if not ((s1 > 0 and s2 > 0 and s3 > 0) or (s1 < 0 and s2 < 0 and s3 < 0)):
         return -1.0
     old = min(q[t1], min(q[t2], q[t3]))
-    q1 = min_dihedral(P, c, d, e, a)
-    q2 = min_dihedral(P, d, c, e, b)
+    c1, o1 = _min_cos(P, c, d, e, a)
+    c2, o2 = _min_cos(P, d, c, e, b)
+    limit = old + margin
+    climit = _cos_limit(limit)
+    if not (_beats(c1, o1, limit, climit) and _beats(c2, o2, limit, climit)):
+        return -1.0
+    q1, q2 = _degrees(c1, o1), _degrees(c2, o2)
     new = min(q1, q2)
     if new <= old + margin:
         return -1.0
@@ -387,6 +431,8 @@ def _smooth(P, T, q, start, items, free, margin, good, tried):
         x0, y0, z0 = P[v, 0], P[v, 1], P[v, 2]
         step = 1.0
         moved = False
+        limit = old + margin
+        climit = _cos_limit(limit)
         for _ in range(3):
             P[v, 0] = x0 + step * (cx - x0)
             P[v, 1] = y0 + step * (cy - y0)
@@ -395,14 +441,14 @@ def _smooth(P, T, q, start, items, free, margin, good, tried):
             for j in range(start[v], start[v + 1]):
                 t = items[j]
                 a, b, c, d = T[t, 0], T[t, 1], T[t, 2], T[t, 3]
-                qt = min_dihedral(P, a, b, c, d)
-                if qt <= old + margin or not _positive(P, a, b, c, d):
+                cs, flat_ok = _min_cos(P, a, b, c, d)
+                if not _beats(cs, flat_ok, limit, climit) or not _positive(P, a, b, c, d):
                     ok = False
                     break
-                qnew[j - start[v]] = qt
+                qnew[j - start[v]] = cs
             if ok:
                 for j in range(start[v], start[v + 1]):
-                    q[items[j]] = qnew[j - start[v]]
+                    q[items[j]] = _degrees(qnew[j - start[v]], True)
                 moves += 1
                 moved = True
                 break
