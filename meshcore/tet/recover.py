@@ -583,6 +583,22 @@ def _circumcentre3(a, b, c):
                           np.ascontiguousarray(c, dtype=f).reshape(-1, 3))
 
 
+def unique_rows(A):
+    """(rows of A once each in lexicographic order, the index of each one's first occurrence, each row's place
+    among them): np.unique(A, axis=0, return_index=True, return_inverse=True) by one stable lexsort (numpy's
+    structured-row sort costs about six times as much on a round's few hundred rows)."""
+    A = np.asarray(A)
+    if not len(A):
+        return A, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(A.T[::-1])
+    S = A[order]
+    new = np.ones(len(A), dtype=np.bool_)
+    new[1:] = (S[1:] != S[:-1]).any(axis=1)
+    inv = np.empty(len(A), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return S[new], order[new], inv
+
+
 def _cross(p, q):
     """p x q of two 3-vectors in scalars (numpy's cross, same products and differences, costs more in calls)."""
     p0, p1, p2 = float(p[0]), float(p[1]), float(p[2])
@@ -668,6 +684,7 @@ class Conforming:
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
         self._frame = {}
+        self._by_edge = None
         self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
@@ -735,9 +752,13 @@ class Conforming:
         return ids
 
     def _subsegments_by_edge(self):
-        order = np.argsort(self.se, kind="stable")
-        start = np.concatenate([[0], np.cumsum(np.bincount(self.se, minlength=len(self.E)))])
-        return order, start
+        """(order, start): subsegments of input edge e are order[start[e]:start[e + 1]].  Kept while no
+        subsegment is added (a split changes an old subsegment's ends, never its edge)."""
+        if self._by_edge is None or self._by_edge[0] != len(self.se):
+            counts = np.bincount(self.se, minlength=len(self.E))
+            self._by_edge = (len(self.se), np.argsort(self.se, kind="stable"), np.concatenate([[0], np.cumsum(counts)]),
+                             counts[self.tri_e].sum(axis=1))
+        return self._by_edge[1], self._by_edge[2]
 
     def facet_splits(self, facets, A, B, C):
         """For triangles (A, B, C) lying in facets: the subsegments to split and the points to insert inside
@@ -752,7 +773,7 @@ class Conforming:
         inner, inner_f, inner_r = cc[is_in], facets[is_in], rad[is_in]
         if len(inner):  # circumcentres of cocircular triangles agree up to rounding: one point each
             tol = 1e-9 * self.scale
-            _, first = np.unique(np.round(inner / tol), axis=0, return_index=True)
+            _, first, _ = unique_rows(np.round(inner / tol))
             inner, inner_f, inner_r = inner[first], inner_f[first], inner_r[first]
         # a batch of splits made at once must not crowd: of two points closer than half the radius of the
         # piece one of them splits, the one for the larger piece goes first (the other waits a round, when
@@ -799,7 +820,8 @@ class Conforming:
         self.present = present
         self.dirty[:] = False
         miss_seg = np.flatnonzero(~present)
-        b = np.bincount(self.se, minlength=len(self.E))[self.tri_e].sum(axis=1)
+        self._subsegments_by_edge()
+        b = self._by_edge[3]  # points on each facet's border: as many as the subsegments of its edges
         want = 2 * self.n_inside + b - 2
         if (count > want).any():
             raise MeshError("Internal error: more mesh faces lie in an input triangle than a triangulation has.")
@@ -838,8 +860,7 @@ class Conforming:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int64)
         fs, tris = np.concatenate(out_f), np.concatenate(out_t)
         # a triangle is a mesh face when its sorted vertex triple is one of the facet faces'
-        _, inv = np.unique(np.vstack([hv, np.sort(tris, axis=1)]), axis=0, return_inverse=True)
-        inv = inv.ravel()
+        _, _, inv = unique_rows(np.vstack([hv, np.sort(tris, axis=1)]))
         keep = ~np.isin(inv[len(hv):], inv[: len(hv)])
         # flat: every vertex on one edge e of the facet (its end, or a point labelled on e)
         kind, ident = self.kind[tris], self.ident[tris]
@@ -916,7 +937,7 @@ class Conforming:
         keep = np.array([not self._sharp([f], x) for f, x in zip(tz.cons[s4[bad]].tolist(), apex[bad].tolist())],
                         dtype=bool)
         rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])[keep]
-        rows = np.unique(rows, axis=0) if len(rows) else rows.reshape(0, 4)
+        rows = unique_rows(rows)[0] if len(rows) else rows.reshape(0, 4)
         return segs, rows
 
     def segment_keys(self):

@@ -52,7 +52,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import MeshError
-from .recover import ON_EDGE, _circumcentre3
+from .recover import ON_EDGE, _circumcentre3, unique_rows
 
 MIN_PIECE = 1.0 / 16.0  # no split for a tetrahedron's ratio makes a piece below this times its triangle's shortest edge
 SPLIT_FRACTION = 0.5  # a refused circumcentre splits its subfacet when that is at least this times its l_min
@@ -264,7 +264,7 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
         if progress is not None:
             progress.update("refinement", min(0.99, rnd / 30))
         if not len(cand):
-            break
+            return st  # the scan just made counts what is left
         st.rounds += 1
         done, refused, lmin, which = conf.tz.insert_centres(cand, conf.segment_keys())
         st.interior_points += done
@@ -301,7 +301,7 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
             ends = np.sort(refused[:, :2], axis=1)
             faces = np.column_stack([refused[:, 3], np.sort(refused[:, :3], axis=1)])
             faces[seg] = np.column_stack([np.full(seg.sum(), -1), ends[seg], np.full(seg.sum(), -1)])
-            faces = np.unique(faces, axis=0)
+            faces = unique_rows(faces)[0]
             new = conf.split_faces(faces)
             split += len(new)
             st.subfacet_splits += len(new)
