@@ -144,6 +144,37 @@ def _material_measures(P, tet, region, nt, inf):
     return slots[:k], R[:k], lmin[:k]
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _bad_material(P, tet, region, nt, inf, B, rlim):
+    """``bad_tetrahedra`` for a constant radius bound rlim (inf without a size): rows (slot, four vertices) of the
+    live material tetrahedra with R / l_min > B or R > rlim, in slot order, their ratios, and the counts above
+    the ratio bound and above rlim (``_material_measures``' formulas and comparisons, one pass)."""
+    slots, R, lmin = _material_measures(P, tet, region, nt, inf)
+    k = 0
+    above = 0
+    big = 0
+    for j in range(slots.shape[0]):
+        r = R[j] / lmin[j]
+        a, b = r > B, R[j] > rlim
+        above += a
+        big += b
+        if a or b:
+            k += 1
+    rows = np.empty((k, 5), dtype=np.int64)
+    ratio = np.empty(k)
+    k = 0
+    for j in range(slots.shape[0]):
+        r = R[j] / lmin[j]
+        if r > B or R[j] > rlim:
+            t = slots[j]
+            rows[k, 0] = t
+            for i in range(4):
+                rows[k, 1 + i] = tet[4 * t + i]
+            ratio[k] = r
+            k += 1
+    return rows, ratio, above, big
+
+
 def _radius_limit(size, centres):
     if size is None:
         return np.full(len(centres), np.inf)
@@ -228,6 +259,10 @@ def bad_tetrahedra(conf, radius_edge, size):
     """Candidates (k, 5): slot and vertices of the material tetrahedra above the bound or the size, worst
     ratio first; and the counts (above the ratio bound, too large)."""
     tz = conf.tz
+    if not callable(size):  # a constant bound: the kernel keeps only the bad ones
+        rlim = np.inf if size is None else _radius_limit(size, np.zeros((1, 3)))[0]
+        rows, ratio, above, big = _bad_material(tz.P, tz.tet, tz.region, tz.ctr[0], tz.inf, radius_edge, rlim)
+        return rows[np.argsort(-ratio, kind="stable")], above, big
     slots, R, lmin = _material_measures(tz.P, tz.tet, tz.region, tz.ctr[0], tz.inf)
     if not len(slots):
         return np.zeros((0, 5), dtype=np.int64), 0, 0
