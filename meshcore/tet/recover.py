@@ -196,13 +196,14 @@ def _side(P, T, f, d):
 
 @njit(**_JIT)
 def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos,
-          face, flat, seen, dirty):
+          face, flat, seen, dirty, at):
     """For each fresh tetrahedron t (made since the last call; the flag is cleared): cons[4t + i] = the facet of
     each face (or -1), flat[t] for a flat tetrahedron, seen[4t + i] when face i lies in a facet and t is a
     non-flat tetrahedron on that facet's material side.  All three depend on t's vertices' labels alone, which
     never change, so marking only what insertion made gives what marking everything would.  dirty[x] is set for
     the vertices of fresh tetrahedra: the points whose star changed (a Bowyer-Watson cavity's vertices all lie on
-    its border, so they are all in new tetrahedra).  A face whose other tetrahedron is marked already (not fresh)
+    its border, so they are all in new tetrahedra) and at[x] to one of them.  A face whose other tetrahedron is
+    marked already (not fresh)
     takes that side's facet: the same three labels give the same facet, and each face is looked up once."""
     for t in range(nt):
         if not fresh[t]:
@@ -217,6 +218,7 @@ def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E,
             x = tet[4 * t + i]
             if x != inf and x < dirty.shape[0]:
                 dirty[x] = True
+                at[x] = t
         ghost = False
         inner = 0
         for i in range(4):
@@ -408,20 +410,27 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
 
 
 @njit(**_JIT)
-def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known):
+def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known, at_marked):
     """For each subsegment (su, sv): whether it is an edge of the mesh, and (when ``encroach``) a surface point of
     a material tetrahedron at that edge strictly inside its diametral ball, or -1 (walking the tetrahedra around
     su; without ``encroach`` the walk stops at the first tetrahedron holding sv, and a subsegment neither of whose
-    ends is ``dirty`` keeps its ``known`` presence: the tetrahedra around its ends did not change)."""
+    ends is ``dirty`` keeps its ``known`` presence: the tetrahedra around its ends did not change).  Without
+    ``encroach`` the walk starts from ``_mark``'s at_marked[su] (a live tetrahedron at su: every tetrahedron made
+    since at su's last marking would have marked it again; the star of a vertex is connected, so any start
+    finds the same edges); with it, from the last tetrahedron at su in slot order, as the encroaching point
+    found depends on the walk's order."""
     n = P.shape[0]
-    at = np.full(n, -1, dtype=np.int64)
-    for t in range(nt):
-        if tet[4 * t] < 0:
-            continue
-        for i in range(4):
-            x = tet[4 * t + i]
-            if x != inf and x < n:
-                at[x] = t
+    if encroach:
+        at = np.full(n, -1, dtype=np.int64)
+        for t in range(nt):
+            if tet[4 * t] < 0:
+                continue
+            for i in range(4):
+                x = tet[4 * t + i]
+                if x != inf and x < n:
+                    at[x] = t
+    else:
+        at = at_marked
     m = su.shape[0]
     present = np.zeros(m, dtype=np.bool_)
     enc = np.full(m, -1, dtype=np.int64)
@@ -578,9 +587,8 @@ def _circumcentres(A, B, C):
 def _circumcentre3(a, b, c):
     """Circumcentres of triangles (k, 3) x 3 in space (``_circumcentres``; numpy's cross products cost more
     in call overhead than these few rows in arithmetic)."""
-    f = np.float64
-    return _circumcentres(np.ascontiguousarray(a, dtype=f).reshape(-1, 3), np.ascontiguousarray(b, dtype=f).reshape(-1, 3),
-                          np.ascontiguousarray(c, dtype=f).reshape(-1, 3))
+    a, b, c = (np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3) for x in (a, b, c))
+    return _circumcentres(a, b, c)
 
 
 def unique_rows(A):
@@ -670,6 +678,7 @@ class Conforming:
         self.flat = np.zeros(len(self.tz.region), dtype=np.bool_)
         self.seen = np.zeros(len(self.tz.cons), dtype=np.bool_)
         self.dirty = np.ones(len(self.tz.P), dtype=np.bool_)  # points whose star changed since the last check
+        self.at = np.full(len(self.tz.P), -1, dtype=np.int64)  # a live tetrahedron at each point, as of the last mark
         self.present = np.zeros(0, dtype=np.bool_)  # per subsegment, as of the last check
         # planes: input triangles joined across edges where they are exactly coplanar
         from ..validity import _components
@@ -710,9 +719,11 @@ class Conforming:
             self.seen = np.concatenate([self.seen, np.zeros(len(tz.cons) - len(self.seen), dtype=np.bool_)])
         if len(self.dirty) < len(tz.P):  # new points count as changed
             self.dirty = np.concatenate([self.dirty, np.ones(len(tz.P) - len(self.dirty), dtype=np.bool_)])
+            self.at = np.concatenate([self.at, np.full(len(tz.P) - len(self.at), -1, dtype=np.int64)])
         nt = tz.ctr[0]
-        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e, self.edge_tri,
-              self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen, self.dirty)
+        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e,
+              self.edge_tri, self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen,
+              self.dirty, self.at)
         count = np.zeros(len(self.T), dtype=np.int64)
         self.faces = _facet_faces(tz.tet, tz.cons, self.seen, nt, FACE, count)
         return self.faces, count
@@ -816,7 +827,7 @@ class Conforming:
         tz = self.tz
         known = np.concatenate([self.present, np.zeros(len(self.su) - len(self.present), dtype=np.bool_)])
         present, _ = _segments(tz.P[: tz.n], tz.tet, tz.adj, tz.ctr[0], tz.inf, self.su, self.sv, self.kind, FACE,
-                               tz.region, False, self.dirty, known)
+                               tz.region, False, self.dirty, known, self.at)
         self.present = present
         self.dirty[:] = False
         miss_seg = np.flatnonzero(~present)
@@ -919,7 +930,7 @@ class Conforming:
         alive = (T4[:, 0] >= 0) & (T4 != tz.inf).all(axis=1)
         P = tz.P
         _, enc = _segments(P[: tz.n], tz.tet, tz.adj, nt, tz.inf, self.su, self.sv, self.kind, FACE, tz.region,
-                           True, self.dirty, self.present)
+                           True, self.dirty, self.present, self.at)
         segs = np.flatnonzero(enc >= 0)
         segs = segs[[not self._sharp(self.edge_tri[self.se[k]], enc[k]) for k in segs]] if len(segs) else segs
         s4 = np.flatnonzero(tz.cons[: 4 * nt] >= 0)
