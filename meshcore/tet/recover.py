@@ -197,14 +197,16 @@ def _side(P, T, f, d):
 
 
 @njit(**_JIT)
-def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos, face,
-          flat, seen, dirty):
+def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos,
+          face, flat, seen, dirty, at):
     """For each fresh tetrahedron t (made since the last call; the flag is cleared): cons[4t + i] = the facet of
     each face (or -1), flat[t] for a flat tetrahedron, seen[4t + i] when face i lies in a facet and t is a
     non-flat tetrahedron on that facet's material side.  All three depend on t's vertices' labels alone, which
     never change, so marking only what insertion made gives what marking everything would.  dirty[x] is set for
     the vertices of fresh tetrahedra: the points whose star changed (a Bowyer-Watson cavity's vertices all lie on
-    its border, so they are all in new tetrahedra)."""
+    its border, so they are all in new tetrahedra) and at[x] to one of them.  A face whose other tetrahedron is
+    marked already (not fresh)
+    takes that side's facet: the same three labels give the same facet, and each face is looked up once."""
     for t in range(nt):
         if not fresh[t]:
             continue
@@ -218,6 +220,7 @@ def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_s
             x = tet[4 * t + i]
             if x != inf and x < dirty.shape[0]:
                 dirty[x] = True
+                at[x] = t
         ghost = False
         inner = 0
         for i in range(4):
@@ -237,7 +240,11 @@ def _mark(P, tet, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_s
             if a == inf or b == inf or c == inf:
                 cons[4 * t + i] = -1
                 continue
-            f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
+            o = adj[4 * t + i]
+            if not fresh[o >> 2]:
+                f = cons[o]
+            else:
+                f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
             cons[4 * t + i] = f
             if f < 0 or ghost or flat[t]:
                 continue
@@ -405,20 +412,27 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
 
 
 @njit(**_JIT)
-def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known):
+def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known, at_marked):
     """For each subsegment (su, sv): whether it is an edge of the mesh, and (when ``encroach``) a surface point of
     a material tetrahedron at that edge strictly inside its diametral ball, or -1 (walking the tetrahedra around
     su; without ``encroach`` the walk stops at the first tetrahedron holding sv, and a subsegment neither of whose
-    ends is ``dirty`` keeps its ``known`` presence: the tetrahedra around its ends did not change)."""
+    ends is ``dirty`` keeps its ``known`` presence: the tetrahedra around its ends did not change).  Without
+    ``encroach`` the walk starts from ``_mark``'s at_marked[su] (a live tetrahedron at su: every tetrahedron made
+    since at su's last marking would have marked it again; the star of a vertex is connected, so any start
+    finds the same edges); with it, from the last tetrahedron at su in slot order, as the encroaching point
+    found depends on the walk's order."""
     n = P.shape[0]
-    at = np.full(n, -1, dtype=np.int64)
-    for t in range(nt):
-        if tet[4 * t] < 0:
-            continue
-        for i in range(4):
-            x = tet[4 * t + i]
-            if x != inf and x < n:
-                at[x] = t
+    if encroach:
+        at = np.full(n, -1, dtype=np.int64)
+        for t in range(nt):
+            if tet[4 * t] < 0:
+                continue
+            for i in range(4):
+                x = tet[4 * t + i]
+                if x != inf and x < n:
+                    at[x] = t
+    else:
+        at = at_marked
     m = su.shape[0]
     present = np.zeros(m, dtype=np.bool_)
     enc = np.full(m, -1, dtype=np.int64)
@@ -554,15 +568,52 @@ def _split_rule(P, P0, T, tri_e, order, start, su, sv, facets, cc, A):
     return segs[:ns], inner, rad
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _circumcentres(A, B, C):
+    """Circumcentres of the triangles (A[j], B[j], C[j]) in space: a + ((w x u) |v|^2 + (v x w) |u|^2) / (2 |w|^2)
+    with u = b - a, v = c - a, w = u x v (NaN or infinite for a degenerate triangle)."""
+    k = A.shape[0]
+    out = np.empty((k, 3))
+    for j in range(k):
+        ux, uy, uz = B[j, 0] - A[j, 0], B[j, 1] - A[j, 1], B[j, 2] - A[j, 2]
+        vx, vy, vz = C[j, 0] - A[j, 0], C[j, 1] - A[j, 1], C[j, 2] - A[j, 2]
+        wx, wy, wz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        ww2 = 2.0 * (wx * wx + wy * wy + wz * wz)
+        uu, vv = ux * ux + uy * uy + uz * uz, vx * vx + vy * vy + vz * vz
+        out[j, 0] = A[j, 0] + ((wy * uz - wz * uy) * vv + (vy * wz - vz * wy) * uu) / ww2
+        out[j, 1] = A[j, 1] + ((wz * ux - wx * uz) * vv + (vz * wx - vx * wz) * uu) / ww2
+        out[j, 2] = A[j, 2] + ((wx * uy - wy * ux) * vv + (vx * wy - vy * wx) * uu) / ww2
+    return out
+
+
 def _circumcentre3(a, b, c):
-    """Circumcentres of triangles (k, 3) x 3 in space."""
-    u, v = b - a, c - a
-    w = np.cross(u, v)
-    ww = np.einsum("ij,ij->i", w, w)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = (np.cross(w, u) * np.einsum("ij,ij->i", v, v)[:, None]
-             + np.cross(v, w) * np.einsum("ij,ij->i", u, u)[:, None]) / (2.0 * ww)[:, None]
-    return a + x
+    """Circumcentres of triangles (k, 3) x 3 in space (``_circumcentres``; numpy's cross products cost more
+    in call overhead than these few rows in arithmetic)."""
+    a, b, c = (np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3) for x in (a, b, c))
+    return _circumcentres(a, b, c)
+
+
+def unique_rows(A):
+    """(rows of A once each in lexicographic order, the index of each one's first occurrence, each row's place
+    among them): np.unique(A, axis=0, return_index=True, return_inverse=True) by one stable lexsort (numpy's
+    structured-row sort costs about six times as much on a round's few hundred rows)."""
+    A = np.asarray(A)
+    if not len(A):
+        return A, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(A.T[::-1])
+    S = A[order]
+    new = np.ones(len(A), dtype=np.bool_)
+    new[1:] = (S[1:] != S[:-1]).any(axis=1)
+    inv = np.empty(len(A), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return S[new], order[new], inv
+
+
+def _cross(p, q):
+    """p x q of two 3-vectors in scalars (numpy's cross, same products and differences, costs more in calls)."""
+    p0, p1, p2 = float(p[0]), float(p[1]), float(p[2])
+    q0, q1, q2 = float(q[0]), float(q[1]), float(q[2])
+    return np.array([p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0])
 
 
 class Conforming:
@@ -617,6 +668,7 @@ class Conforming:
         self.se = np.arange(ne, dtype=np.int64)
         self.sa, self.sb = np.zeros(ne), np.ones(ne)
         self.inside = [[] for _ in range(m)]
+        self.n_inside = np.zeros(m, dtype=np.int64)  # len(self.inside[f]), kept as an array
         self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
         self.steiner_surface = 0
         self.progress = progress
@@ -628,6 +680,7 @@ class Conforming:
         self.flat = np.zeros(len(self.tz.region), dtype=np.bool_)
         self.seen = np.zeros(len(self.tz.cons), dtype=np.bool_)
         self.dirty = np.ones(len(self.tz.P), dtype=np.bool_)  # points whose star changed since the last check
+        self.at = np.full(len(self.tz.P), -1, dtype=np.int64)  # a live tetrahedron at each point, as of the last mark
         self.present = np.zeros(0, dtype=np.bool_)  # per subsegment, as of the last check
         # planes: input triangles joined across edges where they are exactly coplanar
         from ..validity import _components
@@ -642,6 +695,8 @@ class Conforming:
         self.ident = np.concatenate([self.ident, np.full(8, -1, dtype=np.int64)])
         self.faces = None
         self.constrained = None  # tet.constrained's counts, once it ran (keep_surface)
+        self._frame = {}
+        self._by_edge = None
         self._classified = False  # classify floods everything the first time, later only what is new
 
     # -- labels ------------------------------------------------------------------------------
@@ -667,9 +722,11 @@ class Conforming:
             self.seen = np.concatenate([self.seen, np.zeros(len(tz.cons) - len(self.seen), dtype=np.bool_)])
         if len(self.dirty) < len(tz.P):  # new points count as changed
             self.dirty = np.concatenate([self.dirty, np.ones(len(tz.P) - len(self.dirty), dtype=np.bool_)])
+            self.at = np.concatenate([self.at, np.full(len(tz.P) - len(self.at), -1, dtype=np.int64)])
         nt = tz.ctr[0]
-        _mark(tz.P, tz.tet, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e, self.edge_tri,
-              self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen, self.dirty)
+        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e,
+              self.edge_tri, self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen,
+              self.dirty, self.at)
         count = np.zeros(len(self.T), dtype=np.int64)
         self.faces = _facet_faces(tz.tet, tz.cons, self.seen, nt, FACE, count)
         return self.faces, count
@@ -709,9 +766,13 @@ class Conforming:
         return ids
 
     def _subsegments_by_edge(self):
-        order = np.argsort(self.se, kind="stable")
-        start = np.concatenate([[0], np.cumsum(np.bincount(self.se, minlength=len(self.E)))])
-        return order, start
+        """(order, start): subsegments of input edge e are order[start[e]:start[e + 1]].  Kept while no
+        subsegment is added (a split changes an old subsegment's ends, never its edge)."""
+        if self._by_edge is None or self._by_edge[0] != len(self.se):
+            counts = np.bincount(self.se, minlength=len(self.E))
+            self._by_edge = (len(self.se), np.argsort(self.se, kind="stable"), np.concatenate([[0], np.cumsum(counts)]),
+                             counts[self.tri_e].sum(axis=1))
+        return self._by_edge[1], self._by_edge[2]
 
     def facet_splits(self, facets, A, B, C):
         """For triangles (A, B, C) lying in facets: the subsegments to split and the points to insert inside
@@ -726,7 +787,7 @@ class Conforming:
         inner, inner_f, inner_r = cc[is_in], facets[is_in], rad[is_in]
         if len(inner):  # circumcentres of cocircular triangles agree up to rounding: one point each
             tol = 1e-9 * self.scale
-            _, first = np.unique(np.round(inner / tol), axis=0, return_index=True)
+            _, first, _ = unique_rows(np.round(inner / tol))
             inner, inner_f, inner_r = inner[first], inner_f[first], inner_r[first]
         # a batch of splits made at once must not crowd: of two points closer than half the radius of the
         # piece one of them splits, the one for the larger piece goes first (the other waits a round, when
@@ -744,6 +805,7 @@ class Conforming:
         self._label(ids, IN_FACET, facets)
         for i, f in zip(ids.tolist(), facets.tolist()):
             self.inside[f].append(i)
+        np.add.at(self.n_inside, facets, 1)
         return ids
 
     def insert(self, ids):
@@ -768,50 +830,60 @@ class Conforming:
         tz = self.tz
         known = np.concatenate([self.present, np.zeros(len(self.su) - len(self.present), dtype=np.bool_)])
         present, _ = _segments(tz.P[: tz.n], tz.tet, tz.adj, tz.ctr[0], tz.inf, self.su, self.sv, self.kind, FACE,
-                               tz.region, False, self.dirty, known)
+                               tz.region, False, self.dirty, known, self.at)
         self.present = present
         self.dirty[:] = False
         miss_seg = np.flatnonzero(~present)
-        b = np.bincount(self.se, minlength=len(self.E))[self.tri_e].sum(axis=1)
-        i = np.array([len(x) for x in self.inside])
-        want = 2 * i + b - 2
+        self._subsegments_by_edge()
+        b = self._by_edge[3]  # points on each facet's border: as many as the subsegments of its edges
+        want = 2 * self.n_inside + b - 2
         if (count > want).any():
             raise MeshError("Internal error: more mesh faces lie in an input triangle than a triangulation has.")
         return miss_seg, np.flatnonzero(count < want)
 
+    def _frame_of(self, f):
+        """An orthonormal frame (u, v) of input triangle f's plane, u along its first edge (kept: a facet stays
+        incomplete for several rounds)."""
+        fr = self._frame.get(f)
+        if fr is None:
+            a, b, c = self.P0[self.T[f]]
+            u = b - a
+            u /= np.linalg.norm(u)
+            v = _cross(_cross(b - a, c - a), u)
+            v /= np.linalg.norm(v)
+            fr = self._frame[f] = (u, v)
+        return fr
+
     def _missing_triangles(self, facets):
-        """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face."""
+        """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face (and not
+        flat: three points on one edge of the facet)."""
         faces = self.faces
-        have = {tuple(r) for r in np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1).tolist()}
+        hv = np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1)
         order, start = self._subsegments_by_edge()
         P = self.tz.P
         out_f, out_t = [], []
         for f in facets.tolist():
             ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
             ids = np.unique(np.concatenate([self.T[f], self.su[ks], self.sv[ks], np.array(self.inside[f], dtype=np.int64)]))
-            a, b, c = self.P0[self.T[f]]
-            u = b - a
-            u /= np.linalg.norm(u)
-            nrm = np.cross(b - a, c - a)
-            v = np.cross(nrm, u)
-            v /= np.linalg.norm(v)
-            X = P[ids] - a
+            u, v = self._frame_of(f)
+            X = P[ids] - self.P0[self.T[f, 0]]
             tris = ids[delaunay_2d(np.column_stack([X @ u, X @ v]))]
-            for t in tris.tolist():
-                key = tuple(sorted(t))
-                if key in have:
-                    continue
-                if self._flat(t, f):
-                    continue
-                out_f.append(f)
-                out_t.append(t)
-        return np.array(out_f, dtype=np.int64), np.array(out_t, dtype=np.int64).reshape(-1, 3)
-
-    def _flat(self, t, f):
-        for e in self.tri_e[f]:
-            if all((self.kind[x] == 0 and x in self.E[e]) or (self.kind[x] == 1 and self.ident[x] == e) for x in t):
-                return True
-        return False
+            out_f.append(np.full(len(tris), f, dtype=np.int64))
+            out_t.append(tris)
+        if not out_t:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int64)
+        fs, tris = np.concatenate(out_f), np.concatenate(out_t)
+        # a triangle is a mesh face when its sorted vertex triple is one of the facet faces'
+        _, _, inv = unique_rows(np.vstack([hv, np.sort(tris, axis=1)]))
+        keep = ~np.isin(inv[len(hv):], inv[: len(hv)])
+        # flat: every vertex on one edge e of the facet (its end, or a point labelled on e)
+        kind, ident = self.kind[tris], self.ident[tris]
+        for j in range(3):
+            e = self.tri_e[fs, j]
+            on = ((kind == VERTEX) & ((tris == self.E[e, 0][:, None]) | (tris == self.E[e, 1][:, None]))) | (
+                (kind == ON_EDGE) & (ident == e[:, None]))
+            keep &= ~on.all(axis=1)
+        return fs[keep], tris[keep]
 
     def recover(self):
         """Add Steiner points on the surface until every subsegment is an edge and every facet is faces."""
@@ -869,7 +941,7 @@ class Conforming:
         alive = (T4[:, 0] >= 0) & (T4 != tz.inf).all(axis=1)
         P = tz.P
         _, enc = _segments(P[: tz.n], tz.tet, tz.adj, nt, tz.inf, self.su, self.sv, self.kind, FACE, tz.region,
-                           True, self.dirty, self.present)
+                           True, self.dirty, self.present, self.at)
         segs = np.flatnonzero(enc >= 0)
         segs = segs[[not self._sharp(self.edge_tri[self.se[k]], enc[k]) for k in segs]] if len(segs) else segs
         s4 = np.flatnonzero(tz.cons[: 4 * nt] >= 0)
@@ -887,7 +959,7 @@ class Conforming:
         keep = np.array([not self._sharp([f], x) for f, x in zip(tz.cons[s4[bad]].tolist(), apex[bad].tolist())],
                         dtype=bool)
         rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])[keep]
-        rows = np.unique(rows, axis=0) if len(rows) else rows.reshape(0, 4)
+        rows = unique_rows(rows)[0] if len(rows) else rows.reshape(0, 4)
         return segs, rows
 
     def segment_keys(self):
