@@ -217,16 +217,21 @@ def test_random_convex_hulls(seed, n):
     is_the_input(mesh, s)
 
 
-@pytest.mark.xfail(strict=True, raises=MeshError, reason="a known failure of the front to close (docs/tet_aft.md)")
-def test_rotated_voxels_the_front_cannot_close_yet():
-    """Hypothesis found this union of five cubes, rotated, on which the front leaves 14 faces it cannot close
-    (main failed it too, with 8).  Strict: when the closing is fixed this test fails and must become a plain
-    one."""
+def test_a_pocket_blocked_by_a_front_node_closes_once_the_node_is_placed_anew():
+    """Hypothesis found it: five voxels, rotated.  The front put a node exactly on the plane of three others (a
+    diagonal plane of a voxel), so its last pocket had two faces folded flat onto each other at an edge; no cone,
+    Delaunay or inner node fills that without a flat tetrahedron, and reopening gave the same pocket back each
+    time.  Grown by that node's ball, the pocket is closed by a new node in its kernel (the node placed anew)."""
     s = rotated(voxels(sorted({(1, 0, 1), (1, 1, 0), (2, 0, 1), (0, 0, 1), (1, 1, 1)}), scale=(1.0, 1.0, 0.6)),
                 (0.0, 1.9609375, 1.0))
     assert closed_surface(s).ok
-    mesh, _ = advancing_front(s)
-    check_mesh(mesh, s)
+    for improve in (False, True):
+        mesh, rep = advancing_front(s, improve=improve)
+        # valid, positive by exact orient3d, conforming, the input's volume, the input triangles as the boundary
+        check_mesh(mesh, s, volume=enclosed_volume(s))
+        is_the_input(mesh, s)
+        assert volumes(mesh.points, mesh.cells_of("tetra")).min() > 0.0
+        assert rep.relocated >= 1
 
 
 @settings(max_examples=8, deadline=None)

@@ -64,6 +64,8 @@ from .surface import ClosedSurface, closed_surface
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
 FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back the tetrahedra behind them (a last resort)
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
+RELOCATE_ETA = 0.1    # the flattest tetrahedron (mean ratio) of a pocket closed by placing a front node anew, below
+#                       which reopening (the front redoing the region) is preferred; down to ETA_FLAT as a last resort
 COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
@@ -98,6 +100,7 @@ class AFTReport:
     max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
     inserted: int = 0           # interior nodes added to split slivers (tet.improve)
     removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
+    relocated: int = 0          # pockets closed once a node the front made was placed anew (with its ball)
     times: dict = field(default_factory=dict)
 
     @property
@@ -108,6 +111,7 @@ class AFTReport:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
                   f"{self.vertex_pockets} by the cone from one of their vertices, "
+                  f"{self.relocated} by placing a node anew, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -313,13 +317,45 @@ def _open_flat_fold(P, faces, T, dead):
                 rows.append(int(hit[0]))
         if not rows:
             continue
-        allf = np.concatenate([faces, T[rows][:, FACE].reshape(-1, 3)])
-        key = np.sort(allf, axis=1)
-        n = np.int64(len(P) + 1)
-        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
-        _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
-        return allf[cnt[inv.ravel()] == 1], rows
+        return _grown(P, faces, T[rows]), rows
     return None
+
+
+def _grown(P, faces, tets):
+    """The faces of the region ``faces`` bound (a closed front, the region on their positive side) joined with the
+    tetrahedra ``tets`` (VTK order) behind some of them: the faces used once of both, each as it was oriented."""
+    allf = np.concatenate([faces, tets[:, FACE].reshape(-1, 3)])
+    key = np.sort(allf, axis=1)
+    n = np.int64(len(P) + 1)
+    k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+    _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
+    return allf[cnt[inv.ravel()] == 1]
+
+
+def _relocate(P, faces, T, dead, n0, floor):
+    """A pocket none closes as it is, closed by placing one of the nodes the front made (index n0 or more) anew:
+    the pocket grows by the ball of such a node v (the tetrahedra at v not yet taken back), whose faces through v
+    then cancel, and the grown cavity is closed by the cone from one of its vertices or from a point that sees
+    each of its faces strictly (v's new place).  Both tile it (the winding-number argument of ``_vertex_cone``).
+    A node the front put on a plane of nearby nodes (a fold only a flat tetrahedron fills) is moved off it so.
+    Returns (tetrahedra, new point or None, rows of T taken back) with the largest smallest mean ratio (above
+    ``floor``), or None."""
+    best, best_q = None, floor
+    for v in np.unique(faces[faces >= n0]):
+        rows = np.flatnonzero((T == v).any(axis=1) & ~dead)
+        cav = _grown(P, faces, T[rows])
+        if not len(cav) or (cav == v).any():
+            continue  # v stays on the grown cavity (the ball meets another pocket): nothing to move
+        V = _vertex_cone(P, cav)
+        if V is not None and _mean_ratio(P, V).min() > best_q:
+            best, best_q = (V, None, rows), _mean_ratio(P, V).min()
+        x = _star_point(P, cav)
+        if x is not None:
+            cone = np.column_stack([cav[:, 1], cav[:, 0], cav[:, 2], np.full(len(cav), len(P))])
+            q = _mean_ratio(np.vstack([P, x[None]]), cone).min()
+            if q > best_q:
+                best, best_q = (cone, x, rows), q
+    return best
 
 
 def _delaunay_pocket(P, faces):
@@ -389,14 +425,7 @@ def _oriented_keys(tris, n):
 def _reopen(fs, P, faces, T, vertices):
     """Take back the tetrahedra at ``vertices``: the front becomes the boundary of the pockets and those."""
     hit = np.isin(T, vertices).any(axis=1)
-    gone, kept = T[hit], T[~hit]
-    extra = gone[:, FACE].reshape(-1, 3)
-    allf = np.concatenate([faces, extra])
-    key = np.sort(allf, axis=1)
-    n = np.int64(len(P) + 1)
-    k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
-    _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
-    return allf[cnt[inv.ravel()] == 1], kept, int(hit.sum())
+    return _grown(P, faces, T[hit]), T[~hit], int(hit.sum())
 
 
 # -- the mesher ------------------------------------------------------------------------------------------------
@@ -512,7 +541,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = vcone = folds = layers = 0
+    star = dela = vcone = folds = layers = moved = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -540,6 +569,19 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_P.append(x)
                 new_T.append(cone)
                 star += 1
+                continue
+            # a node the front made may be what blocks the pocket (on a plane of its neighbours, say): placed anew
+            R = _relocate(P, pf, fs.T[: fs.nt], dead[: fs.nt], n0,
+                          RELOCATE_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT)
+            if R is not None:
+                V, x, rows = R
+                if x is not None:
+                    V = V.copy()
+                    V[:, 3] = fs.npts + len(new_P)
+                    new_P.append(x)
+                dead[rows] = True
+                new_T.append(V)
+                moved += 1
                 continue
             # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
             # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
@@ -653,11 +695,12 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     report = AFTReport(
         input_vertices=n0, input_triangles=m, tetrahedra=len(Tt), boundary_triangles=m, nodes=len(P),
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
-        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers, size=size_text,
+        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers,
+        size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
-        removed=removed, times=times)
+        removed=removed, relocated=moved, times=times)
     return mesh, report
 
 
