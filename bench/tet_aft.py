@@ -180,7 +180,7 @@ def main():
             if sec < best.get("meshcore", (np.inf,))[0]:
                 best["meshcore"] = (sec, mesh.points, mesh.cells_of("tetra"))
             row["meshcore_report"] = dict(stuck_faces=rep.stuck_faces, star_pockets=rep.star_pockets,
-                                          vertex_pockets=rep.vertex_pockets, relocated=rep.relocated,
+                                          vertex_pockets=rep.vertex_pockets, ball_pockets=rep.ball_pockets,
                                           flat_folds=rep.flat_folds,
                                           inserted=rep.inserted, removed=rep.removed,
                                           delaunay_pockets=rep.delaunay_pockets, grown_layers=rep.grown_layers,

@@ -231,13 +231,15 @@ def test_a_pocket_blocked_by_a_front_node_closes_once_the_node_is_placed_anew():
         check_mesh(mesh, s, volume=enclosed_volume(s))
         is_the_input(mesh, s)
         assert volumes(mesh.points, mesh.cells_of("tetra")).min() > 0.0
-        assert rep.relocated >= 1
+        assert rep.ball_pockets >= 1
 
 
 @settings(max_examples=8, deadline=None)
 @given(st.sets(st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(0, 1)), min_size=2, max_size=10),
        st.tuples(*[st.floats(0.0, 2 * np.pi)] * 3))
 @example({(1, 0, 0), (2, 1, 1), (2, 0, 1), (2, 0, 0)}, (0.0, 5.078125, 0.25))  # a pocket that would not close before
+@example({(1, 2, 1), (1, 1, 0), (0, 1, 0), (1, 2, 0), (2, 1, 0), (0, 0, 0), (1, 0, 0)}, (0.0, 1.0, 0.0))  # a pocket of
+#        input vertices only, back after every reopening: it closes grown by one input vertex's ball
 def test_random_voxel_solids(cells, angles):
     """Hypothesis: unions of unit cubes (coplanar faces, reflex edges, several solids), rotated off the axes."""
     s = voxels(sorted(cells), scale=(1.0, 1.0, 0.6))
@@ -337,13 +339,13 @@ def test_the_cone_test_is_exact():
     assert cone_min(Q, F, 3) == -1.0 and cone_min(Q, F, 5) == -1.0 and cone_min(Q, F, 4) > 0.0
 
 
-def test_a_pocket_folded_flat_reopens_by_the_tetrahedra_behind_it():
+def test_a_pocket_folded_flat_closes():
     """Hypothesis found it: five voxels, rotated; the front's last pocket had two faces folded nearly flat onto
-    each other (only a flat tetrahedron fills that), and came back the same after every reopening.  The
-    pocket takes back the two tetrahedra behind the fold and closes."""
+    each other (only a flat tetrahedron fills that), and came back the same after every reopening.  It closes
+    once grown by the tetrahedra at one of its vertices (before, by the fold rule after ten reopenings)."""
     s = rotated(voxels(sorted({(1, 0, 1), (0, 1, 0), (0, 0, 0), (1, 0, 0), (2, 0, 1)}), scale=(1.0, 1.0, 0.6)),
                 (0.0, 1.0, 1.0))
     mesh, rep = advancing_front(s)
     check_mesh(mesh, s)
     is_the_input(mesh, s)
-    assert rep.flat_folds >= 1
+    assert rep.ball_pockets + rep.flat_folds >= 1 and rep.grown_layers < 10

@@ -19,8 +19,11 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    of its vertices when that has all its faces (``tet.delaunay``; the
    tetrahedra on the pocket's side), else by the cone from one of its
    vertices or from a new node that sees every other face strictly (exact
-   ``orient3d``: the cone tiles the pocket); a pocket with two faces folded
-   nearly flat onto each other takes back the tetrahedra behind the fold
+   ``orient3d``: the cone tiles the pocket), else by placing one of the
+   nodes the front made anew (the pocket grown by that node's ball, closed
+   by a vertex cone or a kernel point: a node the front put on a plane of
+   its neighbours leaves a fold no tetrahedron fills); a pocket with two
+   faces folded nearly flat onto each other takes back the tetrahedra behind the fold
    (after ``FOLD_ROUND`` reopenings); a pocket none closes grows by
    the tetrahedra at its vertices, is tried again, then the front runs again
    on it, up to ``GROW_ROUNDS`` times, then a MeshError;
@@ -64,8 +67,9 @@ from .surface import ClosedSurface, closed_surface
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
 FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back the tetrahedra behind them (a last resort)
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
-RELOCATE_ETA = 0.1    # the flattest tetrahedron (mean ratio) of a pocket closed by placing a front node anew, below
-#                       which reopening (the front redoing the region) is preferred; down to ETA_FLAT as a last resort
+BALL_ETA = 0.1        # the flattest tetrahedron (mean ratio) of a pocket closed after growing by a vertex's ball,
+#                       below which reopening (the front redoing the region) is preferred; ETA_FLAT as a last resort
+BALL_FACES = 48       # pockets of more faces are not grown by a vertex's ball (reopened and redone by the front)
 COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
@@ -100,7 +104,7 @@ class AFTReport:
     max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
     inserted: int = 0           # interior nodes added to split slivers (tet.improve)
     removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
-    relocated: int = 0          # pockets closed once a node the front made was placed anew (with its ball)
+    ball_pockets: int = 0       # pockets closed after growing by the tetrahedra at one of their vertices
     times: dict = field(default_factory=dict)
 
     @property
@@ -111,7 +115,7 @@ class AFTReport:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
                   f"{self.vertex_pockets} by the cone from one of their vertices, "
-                  f"{self.relocated} by placing a node anew, "
+                  f"{self.ball_pockets} once grown by a vertex's ball, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -332,20 +336,20 @@ def _grown(P, faces, tets):
     return allf[cnt[inv.ravel()] == 1]
 
 
-def _relocate(P, faces, T, dead, n0, floor):
-    """A pocket none closes as it is, closed by placing one of the nodes the front made (index n0 or more) anew:
-    the pocket grows by the ball of such a node v (the tetrahedra at v not yet taken back), whose faces through v
-    then cancel, and the grown cavity is closed by the cone from one of its vertices or from a point that sees
-    each of its faces strictly (v's new place).  Both tile it (the winding-number argument of ``_vertex_cone``).
-    A node the front put on a plane of nearby nodes (a fold only a flat tetrahedron fills) is moved off it so.
-    Returns (tetrahedra, new point or None, rows of T taken back) with the largest smallest mean ratio (above
-    ``floor``), or None."""
+def _ball_pocket(P, faces, T, dead, floor):
+    """A pocket none closes as it is, closed once grown by the ball of one of its vertices v (the tetrahedra at v
+    not yet taken back, rows of T): the grown cavity is closed by the cone from one of its vertices or from a point
+    that sees each of its faces strictly.  Both tile it (the winding-number argument of ``_vertex_cone``).  When v
+    is a node the front made, its faces through v cancel and the point is v placed anew: a node the front put on a
+    plane of nearby nodes (a fold only a flat tetrahedron fills) moves off it; an input vertex stays, its ball
+    giving the cavity room.  Returns (tetrahedra, new point or None, rows of T taken back) with the largest
+    smallest mean ratio (above ``floor``), or None."""
     best, best_q = None, floor
-    for v in np.unique(faces[faces >= n0]):
+    for v in np.unique(faces):
         rows = np.flatnonzero((T == v).any(axis=1) & ~dead)
+        if not len(rows):
+            continue
         cav = _grown(P, faces, T[rows])
-        if not len(cav) or (cav == v).any():
-            continue  # v stays on the grown cavity (the ball meets another pocket): nothing to move
         V = _vertex_cone(P, cav)
         if V is not None and _mean_ratio(P, V).min() > best_q:
             best, best_q = (V, None, rows), _mean_ratio(P, V).min()
@@ -541,7 +545,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = vcone = folds = layers = moved = 0
+    star = dela = vcone = folds = layers = balls = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -570,9 +574,11 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_T.append(cone)
                 star += 1
                 continue
-            # a node the front made may be what blocks the pocket (on a plane of its neighbours, say): placed anew
-            R = _relocate(P, pf, fs.T[: fs.nt], dead[: fs.nt], n0,
-                          RELOCATE_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT)
+            # the tetrahedra at one vertex may be what blocks a small pocket the front left (a node it put on a
+            # plane of its neighbours, say): the pocket takes them back and closes with the room they leave.  The
+            # pockets just reopened and the large ones are left to the front (each vertex costs a kernel search)
+            R = None if run_next or len(pf) > BALL_FACES else _ball_pocket(
+                P, pf, fs.T[: fs.nt], dead[: fs.nt], BALL_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT)
             if R is not None:
                 V, x, rows = R
                 if x is not None:
@@ -581,7 +587,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                     new_P.append(x)
                 dead[rows] = True
                 new_T.append(V)
-                moved += 1
+                balls += 1
                 continue
             # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
             # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
@@ -700,7 +706,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
-        removed=removed, relocated=moved, times=times)
+        removed=removed, ball_pockets=balls, times=times)
     return mesh, report
 
 
