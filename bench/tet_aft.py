@@ -181,6 +181,7 @@ def main():
                 best["meshcore"] = (sec, mesh.points, mesh.cells_of("tetra"))
             row["meshcore_report"] = dict(stuck_faces=rep.stuck_faces, star_pockets=rep.star_pockets,
                                           vertex_pockets=rep.vertex_pockets, ball_pockets=rep.ball_pockets,
+                                          ear_pockets=rep.ear_pockets,
                                           flat_folds=rep.flat_folds,
                                           inserted=rep.inserted, removed=rep.removed,
                                           delaunay_pockets=rep.delaunay_pockets, grown_layers=rep.grown_layers,

@@ -240,6 +240,9 @@ def test_a_pocket_blocked_by_a_front_node_closes_once_the_node_is_placed_anew():
 @example({(1, 0, 0), (2, 1, 1), (2, 0, 1), (2, 0, 0)}, (0.0, 5.078125, 0.25))  # a pocket that would not close before
 @example({(1, 2, 1), (1, 1, 0), (0, 1, 0), (1, 2, 0), (2, 1, 0), (0, 0, 0), (1, 0, 0)}, (0.0, 1.0, 0.0))  # a pocket of
 #        input vertices only, back after every reopening: it closes grown by one input vertex's ball
+@example({(1, 2, 1), (0, 2, 1), (2, 1, 1), (1, 2, 0), (2, 1, 0), (1, 0, 0), (2, 0, 1), (2, 2, 1), (2, 0, 0), (2, 2, 0)},
+         (1.4141796691175732, 0.7087149642373075, 4.443578156389513))  # a voxel whose face diagonals admit no
+#        vertex cone, with an ear on it: cut the ear and the rest closes
 def test_random_voxel_solids(cells, angles):
     """Hypothesis: unions of unit cubes (coplanar faces, reflex edges, several solids), rotated off the axes."""
     s = voxels(sorted(cells), scale=(1.0, 1.0, 0.6))

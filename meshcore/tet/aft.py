@@ -105,6 +105,7 @@ class AFTReport:
     inserted: int = 0           # interior nodes added to split slivers (tet.improve)
     removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
     ball_pockets: int = 0       # pockets closed after growing by the tetrahedra at one of their vertices
+    ear_pockets: int = 0        # pockets closed after cutting off their ears (tetrahedra on three pocket faces)
     times: dict = field(default_factory=dict)
 
     @property
@@ -115,7 +116,7 @@ class AFTReport:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
                   f"{self.vertex_pockets} by the cone from one of their vertices, "
-                  f"{self.ball_pockets} once grown by a vertex's ball, "
+                  f"{self.ear_pockets} after cutting ears, {self.ball_pockets} once grown by a vertex's ball, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -362,6 +363,53 @@ def _ball_pocket(P, faces, T, dead, floor):
     return best
 
 
+def _ear_pocket(P, faces, floor):
+    """A pocket closed after cutting off its ears: a vertex v on exactly three pocket faces, whose tetrahedron K
+    with its three neighbours is positive (exact orient3d), not flatter than ``floor`` (mean ratio) and meets
+    every other pocket face properly (``front.proper``: exactly in their shared vertices), lies in the pocket;
+    cutting it leaves the pocket minus K.  Ears are cut while there are any, then what is left is closed by the
+    cone from one of its vertices or from a point that sees each face strictly.  Returns (tetrahedra, new point
+    or None) or None."""
+    buf = (np.empty(7, np.int64), np.empty(7, np.bool_), np.empty(7, np.bool_), np.empty(3, np.int64),
+           np.empty(7, np.int64))
+    ears = []
+    cut = True
+    while cut and len(faces) > 4:
+        cut = False
+        deg = np.bincount(faces.ravel())
+        for v in np.flatnonzero(deg == 3):
+            at = (faces == v).any(axis=1)
+            f = faces[np.flatnonzero(at)[0]]
+            ring = np.unique(faces[at])
+            ring = ring[ring != v]
+            if len(ring) != 3:
+                continue
+            w = ring[~np.isin(ring, f)][0]
+            K = np.array([[f[1], f[0], f[2], w]])  # f's tetrahedron on its positive side, VTK order
+            if fr.all_positive(P, K) or _mean_ratio(P, K)[0] < floor:
+                continue
+            opp = K[0, FACE[[i for i in range(4) if K[0, i] == v][0]]]  # K's face away from v, K on its + side
+            rest = faces[~at]
+            if any(set(g.tolist()) == set(opp.tolist()) or not fr.proper(P, K[0], g, *buf, fr.TRIPLES)
+                   for g in rest):
+                continue
+            ears.append(K)
+            faces = np.concatenate([rest, opp[None, ::-1]])  # the rest of the pocket is on its other side
+            cut = True
+            break
+    if not ears:
+        return None
+    V = _vertex_cone(P, faces)
+    if V is not None and _mean_ratio(P, V).min() >= floor:
+        return np.concatenate(ears + [V]), None
+    x = _star_point(P, faces)
+    if x is not None:
+        cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), len(P))])
+        if _mean_ratio(np.vstack([P, x[None]]), cone).min() >= floor:
+            return np.concatenate(ears + [cone]), x
+    return None
+
+
 def _delaunay_pocket(P, faces):
     """Tetrahedra (VTK order, ids into P) of the Delaunay tetrahedralisation of the pocket's vertices on the
     pocket's side of its faces, when every pocket face is a face of it; else None."""
@@ -545,7 +593,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = vcone = folds = layers = balls = 0
+    star = dela = vcone = folds = layers = balls = ears = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -573,6 +621,17 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_P.append(x)
                 new_T.append(cone)
                 star += 1
+                continue
+            # ears (a vertex on three pocket faces, its tetrahedron inside) the front left may hide a convex rest
+            E = None if len(pf) > BALL_FACES else _ear_pocket(P, pf, fr.ETA_FLAT)
+            if E is not None:
+                V, x = E
+                if x is not None:
+                    V = V.copy()
+                    V[V == len(P)] = fs.npts + len(new_P)
+                    new_P.append(x)
+                new_T.append(V)
+                ears += 1
                 continue
             # the tetrahedra at one vertex may be what blocks a small pocket the front left (a node it put on a
             # plane of its neighbours, say): the pocket takes them back and closes with the room they leave.  The
@@ -706,7 +765,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
-        removed=removed, ball_pockets=balls, times=times)
+        removed=removed, ball_pockets=balls, ear_pockets=ears, times=times)
     return mesh, report
 
 
