@@ -19,10 +19,11 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    of its vertices when that has all its faces (``tet.delaunay``; the
    tetrahedra on the pocket's side), else by the cone from one of its
    vertices or from a new node that sees every other face strictly (exact
-   ``orient3d``: the cone tiles the pocket), else by placing one of the
-   nodes the front made anew (the pocket grown by that node's ball, closed
-   by a vertex cone or a kernel point: a node the front put on a plane of
-   its neighbours leaves a fold no tetrahedron fills); a pocket with two
+   ``orient3d``: the cone tiles the pocket); a small pocket the front left
+   is tried again after cutting off its ears (tetrahedra on three of its
+   faces, inside it by the exact contact test) and grown by the ball of
+   one of its vertices (a node the front made is then placed anew: one on
+   a plane of its neighbours leaves a fold no tetrahedron fills); a pocket with two
    faces folded nearly flat onto each other takes back the tetrahedra behind the fold
    (after ``FOLD_ROUND`` reopenings); a pocket none closes grows by
    the tetrahedra at its vertices, is tried again, then the front runs again
