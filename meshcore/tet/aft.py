@@ -70,7 +70,7 @@ FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back t
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
 BALL_ETA = 0.1        # the flattest tetrahedron (mean ratio) of a pocket closed after growing by a vertex's ball,
 #                       below which reopening (the front redoing the region) is preferred; ETA_FLAT as a last resort
-BALL_FACES = 48       # pockets of more faces are not grown by a vertex's ball (reopened and redone by the front)
+BALL_FACES = 24       # pockets of more faces are not grown by a vertex's ball (reopened and redone by the front)
 COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
@@ -338,30 +338,30 @@ def _grown(P, faces, tets):
     return allf[cnt[inv.ravel()] == 1]
 
 
-def _ball_pocket(P, faces, T, dead, floor):
+def _ball_pocket(P, faces, T, dead, floor, n0, inputs=True):
     """A pocket none closes as it is, closed once grown by the ball of one of its vertices v (the tetrahedra at v
     not yet taken back, rows of T): the grown cavity is closed by the cone from one of its vertices or from a point
     that sees each of its faces strictly.  Both tile it (the winding-number argument of ``_vertex_cone``).  When v
     is a node the front made, its faces through v cancel and the point is v placed anew: a node the front put on a
     plane of nearby nodes (a fold only a flat tetrahedron fills) moves off it; an input vertex stays, its ball
-    giving the cavity room.  Returns (tetrahedra, new point or None, rows of T taken back) with the largest
-    smallest mean ratio (above ``floor``), or None."""
-    best, best_q = None, floor
-    for v in np.unique(faces):
+    giving the cavity room (with ``inputs`` False by a vertex cone only: a kernel search at each input vertex
+    costs more than a first reopening saves).  The vertices are tried newest first (the front's nodes, index n0
+    or more, before the input's), a vertex cone before a kernel point; the first whose flattest tetrahedron has
+    a mean ratio above ``floor`` is returned as (tetrahedra, new point or None, rows of T taken back); else None."""
+    for v in np.unique(faces)[::-1]:
         rows = np.flatnonzero((T == v).any(axis=1) & ~dead)
         if not len(rows):
             continue
         cav = _grown(P, faces, T[rows])
         V = _vertex_cone(P, cav)
-        if V is not None and _mean_ratio(P, V).min() > best_q:
-            best, best_q = (V, None, rows), _mean_ratio(P, V).min()
-        x = _star_point(P, cav)
+        if V is not None and _mean_ratio(P, V).min() > floor:
+            return V, None, rows
+        x = _star_point(P, cav) if v >= n0 or inputs else None
         if x is not None:
             cone = np.column_stack([cav[:, 1], cav[:, 0], cav[:, 2], np.full(len(cav), len(P))])
-            q = _mean_ratio(np.vstack([P, x[None]]), cone).min()
-            if q > best_q:
-                best, best_q = (cone, x, rows), q
-    return best
+            if _mean_ratio(np.vstack([P, x[None]]), cone).min() > floor:
+                return cone, x, rows
+    return None
 
 
 def _ear_pocket(P, faces, floor):
@@ -636,9 +636,10 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 continue
             # the tetrahedra at one vertex may be what blocks a small pocket the front left (a node it put on a
             # plane of its neighbours, say): the pocket takes them back and closes with the room they leave.  The
-            # pockets just reopened and the large ones are left to the front (each vertex costs a kernel search)
+            # pockets just reopened and the large ones are left to the front (each vertex costs a kernel search),
+            # and the input vertices' balls wait for a pocket that came back after a reopening
             R = None if run_next or len(pf) > BALL_FACES else _ball_pocket(
-                P, pf, fs.T[: fs.nt], dead[: fs.nt], BALL_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT)
+                P, pf, fs.T[: fs.nt], dead[: fs.nt], BALL_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT, n0, rounds > 0)
             if R is not None:
                 V, x, rows = R
                 if x is not None:
