@@ -624,7 +624,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 star += 1
                 continue
             # ears (a vertex on three pocket faces, its tetrahedron inside) the front left may hide a convex rest
-            E = None if len(pf) > BALL_FACES else _ear_pocket(P, pf, fr.ETA_FLAT)
+            E = None if run_next or len(pf) > BALL_FACES else _ear_pocket(P, pf, fr.ETA_FLAT)
             if E is not None:
                 V, x = E
                 if x is not None:
