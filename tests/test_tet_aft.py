@@ -217,22 +217,32 @@ def test_random_convex_hulls(seed, n):
     is_the_input(mesh, s)
 
 
-@pytest.mark.xfail(strict=True, raises=MeshError, reason="a known failure of the front to close (docs/tet_aft.md)")
-def test_rotated_voxels_the_front_cannot_close_yet():
-    """Hypothesis found this union of five cubes, rotated, on which the front leaves 14 faces it cannot close
-    (main failed it too, with 8).  Strict: when the closing is fixed this test fails and must become a plain
-    one."""
+def test_a_pocket_blocked_by_a_front_node_closes_once_the_node_is_placed_anew():
+    """Hypothesis found it: five voxels, rotated.  The front put a node exactly on the plane of three others (a
+    diagonal plane of a voxel), so its last pocket had two faces folded flat onto each other at an edge; no cone,
+    Delaunay or inner node fills that without a flat tetrahedron, and reopening gave the same pocket back each
+    time.  Grown by that node's ball, the pocket is closed by a new node in its kernel (the node placed anew)."""
     s = rotated(voxels(sorted({(1, 0, 1), (1, 1, 0), (2, 0, 1), (0, 0, 1), (1, 1, 1)}), scale=(1.0, 1.0, 0.6)),
                 (0.0, 1.9609375, 1.0))
     assert closed_surface(s).ok
-    mesh, _ = advancing_front(s)
-    check_mesh(mesh, s)
+    for improve in (False, True):
+        mesh, rep = advancing_front(s, improve=improve)
+        # valid, positive by exact orient3d, conforming, the input's volume, the input triangles as the boundary
+        check_mesh(mesh, s, volume=enclosed_volume(s))
+        is_the_input(mesh, s)
+        assert volumes(mesh.points, mesh.cells_of("tetra")).min() > 0.0
+        assert rep.ball_pockets >= 1
 
 
 @settings(max_examples=8, deadline=None)
 @given(st.sets(st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(0, 1)), min_size=2, max_size=10),
        st.tuples(*[st.floats(0.0, 2 * np.pi)] * 3))
 @example({(1, 0, 0), (2, 1, 1), (2, 0, 1), (2, 0, 0)}, (0.0, 5.078125, 0.25))  # a pocket that would not close before
+@example({(1, 2, 1), (1, 1, 0), (0, 1, 0), (1, 2, 0), (2, 1, 0), (0, 0, 0), (1, 0, 0)}, (0.0, 1.0, 0.0))  # a pocket of
+#        input vertices only, back after every reopening: it closes grown by one input vertex's ball
+@example({(1, 2, 1), (0, 2, 1), (2, 1, 1), (1, 2, 0), (2, 1, 0), (1, 0, 0), (2, 0, 1), (2, 2, 1), (2, 0, 0), (2, 2, 0)},
+         (1.4141796691175732, 0.7087149642373075, 4.443578156389513))  # a voxel whose face diagonals admit no
+#        vertex cone, with an ear on it: cut the ear and the rest closes
 def test_random_voxel_solids(cells, angles):
     """Hypothesis: unions of unit cubes (coplanar faces, reflex edges, several solids), rotated off the axes."""
     s = voxels(sorted(cells), scale=(1.0, 1.0, 0.6))
@@ -332,13 +342,13 @@ def test_the_cone_test_is_exact():
     assert cone_min(Q, F, 3) == -1.0 and cone_min(Q, F, 5) == -1.0 and cone_min(Q, F, 4) > 0.0
 
 
-def test_a_pocket_folded_flat_reopens_by_the_tetrahedra_behind_it():
+def test_a_pocket_folded_flat_closes():
     """Hypothesis found it: five voxels, rotated; the front's last pocket had two faces folded nearly flat onto
-    each other (only a flat tetrahedron fills that), and came back the same after every reopening.  The
-    pocket takes back the two tetrahedra behind the fold and closes."""
+    each other (only a flat tetrahedron fills that), and came back the same after every reopening.  It closes
+    once grown by the tetrahedra at one of its vertices (before, by the fold rule after ten reopenings)."""
     s = rotated(voxels(sorted({(1, 0, 1), (0, 1, 0), (0, 0, 0), (1, 0, 0), (2, 0, 1)}), scale=(1.0, 1.0, 0.6)),
                 (0.0, 1.0, 1.0))
     mesh, rep = advancing_front(s)
     check_mesh(mesh, s)
     is_the_input(mesh, s)
-    assert rep.flat_folds >= 1
+    assert rep.ball_pockets + rep.flat_folds >= 1 and rep.grown_layers < 10

@@ -19,8 +19,12 @@ Method (R. Löhner and P. Parikh 1988, J. Peraire et al. 1987; docs/tet_aft.md):
    of its vertices when that has all its faces (``tet.delaunay``; the
    tetrahedra on the pocket's side), else by the cone from one of its
    vertices or from a new node that sees every other face strictly (exact
-   ``orient3d``: the cone tiles the pocket); a pocket with two faces folded
-   nearly flat onto each other takes back the tetrahedra behind the fold
+   ``orient3d``: the cone tiles the pocket); a small pocket the front left
+   is tried again after cutting off its ears (tetrahedra on three of its
+   faces, inside it by the exact contact test) and grown by the ball of
+   one of its vertices (a node the front made is then placed anew: one on
+   a plane of its neighbours leaves a fold no tetrahedron fills); a pocket with two
+   faces folded nearly flat onto each other takes back the tetrahedra behind the fold
    (after ``FOLD_ROUND`` reopenings); a pocket none closes grows by
    the tetrahedra at its vertices, is tried again, then the front runs again
    on it, up to ``GROW_ROUNDS`` times, then a MeshError;
@@ -64,6 +68,9 @@ from .surface import ClosedSurface, closed_surface
 GRADE = 0.25          # growth of the automatic size per unit distance from the surface
 FOLD_ROUND = 10       # reopenings after which a pocket's flat folds take back the tetrahedra behind them (a last resort)
 GROW_ROUNDS = 10      # times a pocket may grow by a layer of tetrahedra before the mesher gives up
+BALL_ETA = 0.1        # the flattest tetrahedron (mean ratio) of a pocket closed after growing by a vertex's ball,
+#                       below which reopening (the front redoing the region) is preferred; ETA_FLAT as a last resort
+BALL_FACES = 24       # pockets of more faces are not grown by a vertex's ball (reopened and redone by the front)
 COARSEN_KEEP = 20.0   # degrees: with the graded size, inner nodes are removed while every tetrahedron keeps this
 BUDGET = 20_000       # front steps between progress reports
 MAX_POINTS = 2_000_000  # nodes in all: the int64 keys (x n + y) n + z of the face hash and certificate need fewer
@@ -98,6 +105,8 @@ class AFTReport:
     max_min_moves: int = 0      # nodes moved to maximise their ball's smallest dihedral angle (tet.improve)
     inserted: int = 0           # interior nodes added to split slivers (tet.improve)
     removed: int = 0            # interior nodes removed by tet.improve.coarsen (graded size only)
+    ball_pockets: int = 0       # pockets closed after growing by the tetrahedra at one of their vertices
+    ear_pockets: int = 0        # pockets closed after cutting off their ears (tetrahedra on three pocket faces)
     times: dict = field(default_factory=dict)
 
     @property
@@ -108,6 +117,7 @@ class AFTReport:
         closed = ("the front closed by itself" if not self.stuck_faces else
                   f"{self.stuck_faces:,} faces were left to close: {self.star_pockets} pocket(s) by one inner node, "
                   f"{self.vertex_pockets} by the cone from one of their vertices, "
+                  f"{self.ear_pockets} after cutting ears, {self.ball_pockets} once grown by a vertex's ball, "
                   f"{self.delaunay_pockets} by Delaunay, after {self.grown_layers} layer(s) taken back")
         return [
             f"Advancing front: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
@@ -313,12 +323,91 @@ def _open_flat_fold(P, faces, T, dead):
                 rows.append(int(hit[0]))
         if not rows:
             continue
-        allf = np.concatenate([faces, T[rows][:, FACE].reshape(-1, 3)])
-        key = np.sort(allf, axis=1)
-        n = np.int64(len(P) + 1)
-        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
-        _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
-        return allf[cnt[inv.ravel()] == 1], rows
+        return _grown(P, faces, T[rows]), rows
+    return None
+
+
+def _grown(P, faces, tets):
+    """The faces of the region ``faces`` bound (a closed front, the region on their positive side) joined with the
+    tetrahedra ``tets`` (VTK order) behind some of them: the faces used once of both, each as it was oriented."""
+    allf = np.concatenate([faces, tets[:, FACE].reshape(-1, 3)])
+    key = np.sort(allf, axis=1)
+    n = np.int64(len(P) + 1)
+    k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+    _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
+    return allf[cnt[inv.ravel()] == 1]
+
+
+def _ball_pocket(P, faces, T, dead, floor, n0, inputs=True):
+    """A pocket none closes as it is, closed once grown by the ball of one of its vertices v (the tetrahedra at v
+    not yet taken back, rows of T): the grown cavity is closed by the cone from one of its vertices or from a point
+    that sees each of its faces strictly.  Both tile it (the winding-number argument of ``_vertex_cone``).  When v
+    is a node the front made, its faces through v cancel and the point is v placed anew: a node the front put on a
+    plane of nearby nodes (a fold only a flat tetrahedron fills) moves off it; an input vertex stays, its ball
+    giving the cavity room (with ``inputs`` False by a vertex cone only: a kernel search at each input vertex
+    costs more than a first reopening saves).  The vertices are tried newest first (the front's nodes, index n0
+    or more, before the input's), a vertex cone before a kernel point; the first whose flattest tetrahedron has
+    a mean ratio above ``floor`` is returned as (tetrahedra, new point or None, rows of T taken back); else None."""
+    for v in np.unique(faces)[::-1]:
+        rows = np.flatnonzero((T == v).any(axis=1) & ~dead)
+        if not len(rows):
+            continue
+        cav = _grown(P, faces, T[rows])
+        V = _vertex_cone(P, cav)
+        if V is not None and _mean_ratio(P, V).min() > floor:
+            return V, None, rows
+        x = _star_point(P, cav) if v >= n0 or inputs else None
+        if x is not None:
+            cone = np.column_stack([cav[:, 1], cav[:, 0], cav[:, 2], np.full(len(cav), len(P))])
+            if _mean_ratio(np.vstack([P, x[None]]), cone).min() > floor:
+                return cone, x, rows
+    return None
+
+
+def _ear_pocket(P, faces, floor):
+    """A pocket closed after cutting off its ears: a vertex v on exactly three pocket faces, whose tetrahedron K
+    with its three neighbours is positive (exact orient3d), not flatter than ``floor`` (mean ratio) and meets
+    every other pocket face properly (``front.proper``: exactly in their shared vertices), lies in the pocket;
+    cutting it leaves the pocket minus K.  Ears are cut while there are any, then what is left is closed by the
+    cone from one of its vertices or from a point that sees each face strictly.  Returns (tetrahedra, new point
+    or None) or None."""
+    buf = (np.empty(7, np.int64), np.empty(7, np.bool_), np.empty(7, np.bool_), np.empty(3, np.int64),
+           np.empty(7, np.int64))
+    ears = []
+    cut = True
+    while cut and len(faces) > 4:
+        cut = False
+        deg = np.bincount(faces.ravel())
+        for v in np.flatnonzero(deg == 3):
+            at = (faces == v).any(axis=1)
+            f = faces[np.flatnonzero(at)[0]]
+            ring = np.unique(faces[at])
+            ring = ring[ring != v]
+            if len(ring) != 3:
+                continue
+            w = ring[~np.isin(ring, f)][0]
+            K = np.array([[f[1], f[0], f[2], w]])  # f's tetrahedron on its positive side, VTK order
+            if fr.all_positive(P, K) or _mean_ratio(P, K)[0] < floor:
+                continue
+            opp = K[0, FACE[[i for i in range(4) if K[0, i] == v][0]]]  # K's face away from v, K on its + side
+            rest = faces[~at]
+            if any(set(g.tolist()) == set(opp.tolist()) or not fr.proper(P, K[0], g, *buf, fr.TRIPLES)
+                   for g in rest):
+                continue
+            ears.append(K)
+            faces = np.concatenate([rest, opp[None, ::-1]])  # the rest of the pocket is on its other side
+            cut = True
+            break
+    if not ears:
+        return None
+    V = _vertex_cone(P, faces)
+    if V is not None and _mean_ratio(P, V).min() >= floor:
+        return np.concatenate(ears + [V]), None
+    x = _star_point(P, faces)
+    if x is not None:
+        cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), len(P))])
+        if _mean_ratio(np.vstack([P, x[None]]), cone).min() >= floor:
+            return np.concatenate(ears + [cone]), x
     return None
 
 
@@ -389,14 +478,7 @@ def _oriented_keys(tris, n):
 def _reopen(fs, P, faces, T, vertices):
     """Take back the tetrahedra at ``vertices``: the front becomes the boundary of the pockets and those."""
     hit = np.isin(T, vertices).any(axis=1)
-    gone, kept = T[hit], T[~hit]
-    extra = gone[:, FACE].reshape(-1, 3)
-    allf = np.concatenate([faces, extra])
-    key = np.sort(allf, axis=1)
-    n = np.int64(len(P) + 1)
-    k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
-    _, inv, cnt = np.unique(k, return_inverse=True, return_counts=True)
-    return allf[cnt[inv.ravel()] == 1], kept, int(hit.sum())
+    return _grown(P, faces, T[hit]), T[~hit], int(hit.sum())
 
 
 # -- the mesher ------------------------------------------------------------------------------------------------
@@ -512,7 +594,7 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     times["advance"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    star = dela = vcone = folds = layers = 0
+    star = dela = vcone = folds = layers = balls = ears = 0
     rounds = 0
     run_next = False
     while status != fr.DONE:
@@ -540,6 +622,33 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
                 new_P.append(x)
                 new_T.append(cone)
                 star += 1
+                continue
+            # ears (a vertex on three pocket faces, its tetrahedron inside) the front left may hide a convex rest
+            E = None if run_next or len(pf) > BALL_FACES else _ear_pocket(P, pf, fr.ETA_FLAT)
+            if E is not None:
+                V, x = E
+                if x is not None:
+                    V = V.copy()
+                    V[V == len(P)] = fs.npts + len(new_P)
+                    new_P.append(x)
+                new_T.append(V)
+                ears += 1
+                continue
+            # the tetrahedra at one vertex may be what blocks a small pocket the front left (a node it put on a
+            # plane of its neighbours, say): the pocket takes them back and closes with the room they leave.  The
+            # pockets just reopened and the large ones are left to the front (each vertex costs a kernel search),
+            # and the input vertices' balls wait for a pocket that came back after a reopening
+            R = None if run_next or len(pf) > BALL_FACES else _ball_pocket(
+                P, pf, fs.T[: fs.nt], dead[: fs.nt], BALL_ETA if rounds < FOLD_ROUND else fr.ETA_FLAT, n0, rounds > 0)
+            if R is not None:
+                V, x, rows = R
+                if x is not None:
+                    V = V.copy()
+                    V[:, 3] = fs.npts + len(new_P)
+                    new_P.append(x)
+                dead[rows] = True
+                new_T.append(V)
+                balls += 1
                 continue
             # pocket faces folded flat onto each other (a near-flat quad whose other diagonal is a pocket edge
             # too) close only with the tetrahedra behind them: the pocket takes them back, and is tried again
@@ -653,11 +762,12 @@ def advancing_front(surface_mesh: Mesh, size=None, progress=None, improve: bool 
     report = AFTReport(
         input_vertices=n0, input_triangles=m, tetrahedra=len(Tt), boundary_triangles=m, nodes=len(P),
         interior_points=len(P) - n0, front_tetrahedra=int(front_made), stuck_faces=int(stuck),
-        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers, size=size_text,
+        star_pockets=star, vertex_pockets=vcone, flat_folds=folds, delaunay_pockets=dela, grown_layers=layers,
+        size=size_text,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves,
         recones=cs.recones if cs else 0, max_min_moves=cs.moves if cs else 0, inserted=cs.inserted if cs else 0,
-        removed=removed, times=times)
+        removed=removed, ball_pockets=balls, ear_pockets=ears, times=times)
     return mesh, report
 
 
