@@ -81,11 +81,13 @@ def test_sized_refinement_keeps_the_surface():
     assert inner.sum() > 20 and (R <= REGULAR_RADIUS * 0.12 * (1 + 1e-9)).mean() > 0.8
 
 
-def test_torus_quads_planar_up_to_rounding():
-    """A torus's quadrilaterals are planar only up to rounding, so the Delaunay tetrahedralisation has slivers of
-    zero volume to rounding on them; the recovery fills their neighbourhoods again without them."""
-    mesh, rep = check_kept(torus(nu=16, nv=8))
-    assert rep.recovery_steiner >= 1
+def test_quads_planar_up_to_rounding():
+    """Off the axes a cube's squares are planar only up to rounding, so the Delaunay tetrahedralisation can have
+    slivers of zero volume to rounding on them; the recovery fills their neighbourhoods again without them."""
+    from test_tet_mesher import rotated
+
+    check_kept(rotated(cube(n=2), (0.7, 0.2, 1.3)))
+    check_kept(rotated(schoenhardt(), (1.0, 2.0, 0.5)))
 
 
 def test_flat_tetrahedra_are_refused():

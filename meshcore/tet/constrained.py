@@ -323,7 +323,7 @@ def _flat(P, T):
     return bool(len(T)) and float(_mean_ratio(P, T).min()) < ETA_FLAT
 
 
-def _close_piece(P, faces, new_index):
+def _close_piece(P, faces, new_index, points=True):
     """Tetrahedra (VTK order) closing one piece, and the new interior point used (or None); (None, None)."""
     from . import front as fr
     from .aft import _delaunay_pocket, _mean_ratio, _star_point, _vertex_cone
@@ -336,7 +336,7 @@ def _close_piece(P, faces, new_index):
     V = _vertex_cone(P, faces)
     if V is not None:
         return V, None
-    x = _star_point(P, faces)
+    x = _star_point(P, faces) if points else None
     if x is not None:
         cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), len(P))])
         if _mean_ratio(np.vstack([P, x[None]]), cone).min() >= fr.ETA_FLAT:
@@ -452,7 +452,7 @@ def _certify(P, newT, faces, n):
     return (np.array_equal(unpaired, np.sort(border)) and np.isin(fk[walls], nk).all())
 
 
-def _fill(conf, cav, tris, st, rounds=GROW_ROUNDS):
+def _fill(conf, cav, tris, st, rounds=GROW_ROUNDS, points=True):
     """Fill one cavity (slots ``cav``, missing triangles ``tris`` inside it), growing it up to ``rounds`` times
     as the module says; returns the slots of the new tetrahedra."""
     tz = conf.tz
@@ -477,7 +477,7 @@ def _fill(conf, cav, tris, st, rounds=GROW_ROUNDS):
             if ok:
                 for p in range(int(lab.max()) + 1):
                     pf = faces[lab == p]
-                    D, x = _close_piece(P, pf, tz.n + len(newP))
+                    D, x = _close_piece(P, pf, tz.n + len(newP), points)
                     if D is None:
                         ok = False
                         grow |= np.isin(T4, np.unique(pf)).any(axis=1)
@@ -660,24 +660,46 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
         slots = _fill(conf, np.flatnonzero(inc), np.array(left, dtype=np.int64), st)
         stars.update(slots)
     # slivers the Delaunay tetrahedralisation has on quads planar only up to rounding (their input triangles
-    # present, so no cavity above took them): each is filled again with its neighbours, no flat tetrahedron
+    # present, so no cavity above took them): each one in the material is filled again with its neighbours, no
+    # flat tetrahedron
     from .aft import _mean_ratio
 
+    # only the material's matter (those outside are dropped with the outside): the regions are flooded first
+    conf.mark()
+    conf.classify()
     T, live = _live(tz)
-    slots = np.flatnonzero(live)
+    slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
     flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
     none = np.zeros((0, 3), dtype=np.int64)
+    ne = tz.n + 1
+    edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
     for t in flat.tolist():
         row = tz.tet[4 * t: 4 * t + 4].copy()
         if row[0] < 0 or (row == tz.inf).any() or _mean_ratio(tz.P, row[None])[0] >= ETA_FLAT:
             continue  # an earlier fill took it
+        # the tetrahedra around its edges that are no input edge (a quad's other diagonal): removing that edge
+        # is what takes the sliver out (an edge removal, done as a cavity fill)
+        ring = []
+        for i in range(4):
+            for j in range(i + 1, 4):
+                a, b = sorted((int(row[i]), int(row[j])))
+                if a * ne + b in edge_keys:
+                    continue
+                around = stars.around([a])
+                ring.append(around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)])
         nb = tz.adj[4 * t: 4 * t + 4] >> 2
-        nb = nb[(tz.tet.reshape(-1, 4)[nb] != tz.inf).all(axis=1)]
-        cav = np.unique(np.r_[t, nb])
-        try:
-            stars.update(_fill(conf, cav, none, st, rounds=SLIVER_ROUNDS))
-            st.slivers += 1
-        except MeshError:
+        near = np.unique(np.r_[t, nb[(tz.tet.reshape(-1, 4)[nb] != tz.inf).all(axis=1)]])
+        # first the edge removal without a new point (a point next to the surface, where a sliver's cavity is,
+        # makes short edges refinement cascades on), then the sliver and its neighbours with one
+        tries = ([(np.unique(np.concatenate(ring + [[t]])), False)] if ring else []) + [(near, True)]
+        for cav, points in tries:
+            try:
+                stars.update(_fill(conf, cav, none, st, rounds=SLIVER_ROUNDS, points=points))
+                st.slivers += 1
+                break
+            except MeshError:
+                pass
+        else:
             st.slivers_left += 1  # the mesher refuses the mesh if it lies in the material
     conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
     return st

@@ -38,6 +38,8 @@ that lies in another region, is refused (``NOT_STAR``).  Every new
 tetrahedron is positive (checked by exact ``orient3d`` in any case).
 """
 
+import threading
+
 import numpy as np
 from numba import njit
 
@@ -60,6 +62,7 @@ NOT_STAR = 7  # protected insertion: the cavity is not star-shaped from the poin
 WALL_BALL = 1.0  # with walls (keep_surface), the fraction of a subfacet's equatorial ball a point may not enter
 
 _JIT = dict(cache=True, nogil=True)
+_SHARED = threading.local()  # the insertion workspace of each thread
 _WORK = 1 << 16
 
 
@@ -493,9 +496,13 @@ class Tetrahedralisation:
         self.constrained = False  # set by tet.constrained: no longer Delaunay, marked faces bound cavities
 
     def _workspace(self):
-        # allocated once: clearing the 4 MB hash for every batch of insertions cost more than the batch
+        # allocated once per thread, not per mesh: clearing the 4 MB hash cost more than a small mesh's batch of
+        # insertions (every insertion leaves the hash all -1 again, so the arrays carry nothing over)
         if self._ws is None:
-            self._ws = _workspace()
+            ws = getattr(_SHARED, "ws", None)
+            if ws is None:
+                ws = _SHARED.ws = _workspace()
+            self._ws = ws
         return self._ws
 
     # -- room ------------------------------------------------------------------------------

@@ -54,6 +54,7 @@ from numba import njit
 from ..errors import MeshError
 from .recover import ON_EDGE, _circumcentre3, unique_rows
 
+STALL_ROUNDS = 3  # keep_surface: rounds without fewer bad tetrahedra before refinement stops
 MIN_PIECE = 1.0 / 16.0  # no split for a tetrahedron's ratio makes a piece below this times its triangle's shortest edge
 SPLIT_FRACTION = 0.5  # a refused circumcentre splits its subfacet when that is at least this times its l_min
 REGULAR_RADIUS = math.sqrt(6.0) / 4.0  # circumradius of the regular tetrahedron of unit edge
@@ -288,6 +289,7 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
     (``Conforming.unencroach``): a finer surface and better angles next to it, for more tetrahedra and time."""
     B = check_bound(radius_edge)
     st = RefineStats(log=[])
+    best_bad, last_bad, stall = np.inf, np.inf, 0
     for rnd in range(max_rounds):
         split = 0
         if gabriel and not conf.keep_surface:
@@ -347,6 +349,15 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
         if conf.tz.n > max_points:
             raise MeshError(f"Delaunay refinement passed {max_points:,} points; the bounds ask for too fine a mesh "
                             "(or small input angles keep it splitting).")
+        if conf.keep_surface and not st.too_large:
+            # no termination proof holds next to a kept surface (points are refused, not split for): once no
+            # tetrahedron is too large, stop when those above the ratio bound have not become fewer for
+            # STALL_ROUNDS rounds (they can cascade against the fixed surface triangles)
+            best_bad = min(best_bad, st.above_bound)
+            stall = 0 if st.above_bound <= best_bad and st.above_bound < last_bad else stall + 1
+            last_bad = st.above_bound
+            if stall >= STALL_ROUNDS:
+                break
         if done == 0 and split == 0:
             break
     cand, st.above_bound, st.too_large = bad_tetrahedra(conf, B, size)
