@@ -413,51 +413,11 @@ def _ear_pocket(P, faces, floor):
 
 def _delaunay_pocket(P, faces):
     """Tetrahedra (VTK order, ids into P) of the Delaunay tetrahedralisation of the pocket's vertices on the
-    pocket's side of its faces, when every pocket face is a face of it; else None."""
-    from .delaunay import delaunay
+    pocket's side of its faces, when every pocket face is a face of it; else None.  (The cavity fill of
+    ``tet.constrained``, on the pocket's own vertices.)"""
+    from .constrained import _delaunay_fill
 
-    verts = np.unique(faces)
-    if len(verts) < 4:
-        return None
-    local = np.searchsorted(verts, faces)
-    try:
-        D = delaunay(P[verts])
-    except MeshError:
-        return None
-    n = np.int64(len(verts) + 1)
-    DF = D[:, FACE].reshape(-1, 3)  # each face with its tetrahedron on the positive side
-    dk = _oriented_keys(DF, n)
-    pk = _oriented_keys(local, n)
-    order = np.argsort(dk)
-    pos = np.minimum(np.searchsorted(dk[order], pk), len(dk) - 1)
-    if not np.array_equal(dk[order][pos], pk):
-        return None  # a pocket face is missing from the Delaunay tetrahedralisation
-    seeds = order[pos] // 4
-    s = np.sort(DF, axis=1)
-    key = (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
-    wall = np.isin(key, np.sort(local, axis=1) @ np.array([n * n, n, 1]))
-    o = np.argsort(key, kind="stable")
-    ks = key[o]
-    nb = np.full(len(key), -1, dtype=np.int64)
-    pair = np.flatnonzero(ks[1:] == ks[:-1])
-    nb[o[pair]] = o[pair + 1] // 4
-    nb[o[pair + 1]] = o[pair] // 4
-    inside = np.zeros(len(D), dtype=np.bool_)
-    inside[seeds] = True
-    todo = list(np.unique(seeds))
-    while todo:
-        t = todo.pop()
-        for i in range(4):
-            f = 4 * t + i
-            if wall[f]:
-                continue
-            u = nb[f]
-            if u < 0:
-                return None  # the pocket's side reaches the hull: its faces do not close it off
-            if not inside[u]:
-                inside[u] = True
-                todo.append(u)
-    return verts[D[inside]]
+    return _delaunay_fill(P, faces, np.unique(faces))[0]
 
 
 def _mean_ratio(P, T):
