@@ -386,9 +386,11 @@ def _insert_many(P, ids, hints, tet, adj, cons, region, fresh, ctr, free, mark, 
     return ids.shape[0]
 
 
-@njit(**_JIT)
-def _circumcentre(P, a, b, c, d):
-    """The circumcentre of tetrahedron (a, b, c, d), in floating point (relative to a)."""
+@njit(inline="always", **_JIT)
+def circumsphere_terms(P, a, b, c, d):
+    """(x, y, z, det, e2): the circumcentre of tetrahedron (a, b, c, d) is a + (x, y, z) / det, with
+    (x, y, z) = |b'|^2 (c' x d') + |c'|^2 (d' x b') + |d'|^2 (b' x c') (v' = v - a) and det = 2 b' . (c' x d');
+    e2 is its shortest squared edge.  Floating point; the callers divide (and decide what det = 0 means)."""
     bx, by, bz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
     cx, cy, cz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
     dx, dy, dz = P[d, 0] - P[a, 0], P[d, 1] - P[a, 1], P[d, 2] - P[a, 2]
@@ -398,12 +400,19 @@ def _circumcentre(P, a, b, c, d):
     dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
     bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
     det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
+    e2 = min(lb, lc, ld, (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2,
+             (dx - bx) ** 2 + (dy - by) ** 2 + (dz - bz) ** 2, (dx - cx) ** 2 + (dy - cy) ** 2 + (dz - cz) ** 2)
+    return (lb * cdx + lc * dbx + ld * bcx, lb * cdy + lc * dby + ld * bcy, lb * cdz + lc * dbz + ld * bcz, det,
+            e2)
+
+
+@njit(**_JIT)
+def _circumcentre(P, a, b, c, d):
+    """The circumcentre of tetrahedron (a, b, c, d), in floating point (NaN for a flat one)."""
+    x, y, z, det, _ = circumsphere_terms(P, a, b, c, d)
     if det == 0.0:
         return np.nan, np.nan, np.nan
-    ox = (lb * cdx + lc * dbx + ld * bcx) / det
-    oy = (lb * cdy + lc * dby + ld * bcy) / det
-    oz = (lb * cdz + lc * dbz + ld * bcz) / det
-    return P[a, 0] + ox, P[a, 1] + oy, P[a, 2] + oz
+    return P[a, 0] + x / det, P[a, 1] + y / det, P[a, 2] + z / det
 
 
 @njit(**_JIT)

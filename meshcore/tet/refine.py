@@ -52,6 +52,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import MeshError
+from .insertion import circumsphere_terms
 from .recover import ON_EDGE, _circumcentre3, unique_rows
 
 STALL_ROUNDS = 3  # keep_surface: rounds without fewer bad tetrahedra before refinement stops
@@ -81,19 +82,8 @@ def _tet_measures(P, T):
     lmin = np.empty(k)
     for j in range(k):
         a, b, c, d = T[j, 0], T[j, 1], T[j, 2], T[j, 3]
-        bx, by, bz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
-        cx, cy, cz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
-        dx, dy, dz = P[d, 0] - P[a, 0], P[d, 1] - P[a, 1], P[d, 2] - P[a, 2]
-        lb, lc, ld = bx * bx + by * by + bz * bz, cx * cx + cy * cy + cz * cz, dx * dx + dy * dy + dz * dz
-        cdx, cdy, cdz = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
-        dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
-        bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
-        det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
-        ox = (lb * cdx + lc * dbx + ld * bcx) / det
-        oy = (lb * cdy + lc * dby + ld * bcy) / det
-        oz = (lb * cdz + lc * dbz + ld * bcz) / det
-        e2 = min(lb, lc, ld, (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2,
-                 (dx - bx) ** 2 + (dy - by) ** 2 + (dz - bz) ** 2, (dx - cx) ** 2 + (dy - cy) ** 2 + (dz - cz) ** 2)
+        x, y, z, det, e2 = circumsphere_terms(P, a, b, c, d)
+        ox, oy, oz = x / det, y / det, z / det
         o[j, 0], o[j, 1], o[j, 2] = P[a, 0] + ox, P[a, 1] + oy, P[a, 2] + oz
         R[j] = np.sqrt(ox * ox + oy * oy + oz * oz)
         lmin[j] = np.sqrt(e2)
@@ -101,8 +91,8 @@ def _tet_measures(P, T):
 
 
 def tet_measures(P, T):
-    """(circumcentres (m, 3), circumradii, shortest edges) of tetrahedra T of points P, in floating point: the
-    centre is a + (|b'|^2 (c' x d') + |c'|^2 (d' x b') + |d'|^2 (b' x c')) / (2 b' . (c' x d')) with x' = x - a."""
+    """(circumcentres (m, 3), circumradii, shortest edges) of tetrahedra T of points P, in floating point
+    (``tet.insertion.circumsphere_terms``)."""
     return _tet_measures(np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(T, dtype=np.int64))
 
 
@@ -125,19 +115,8 @@ def _material_measures(P, tet, region, nt, inf):
         a, b, c, d = tet[4 * t], tet[4 * t + 1], tet[4 * t + 2], tet[4 * t + 3]
         if a == inf or b == inf or c == inf or d == inf:
             continue
-        bx, by, bz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
-        cx, cy, cz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
-        dx, dy, dz = P[d, 0] - P[a, 0], P[d, 1] - P[a, 1], P[d, 2] - P[a, 2]
-        lb, lc, ld = bx * bx + by * by + bz * bz, cx * cx + cy * cy + cz * cz, dx * dx + dy * dy + dz * dz
-        cdx, cdy, cdz = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
-        dbx, dby, dbz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx
-        bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
-        det = 2.0 * (bx * cdx + by * cdy + bz * cdz)
-        ox = (lb * cdx + lc * dbx + ld * bcx) / det
-        oy = (lb * cdy + lc * dby + ld * bcy) / det
-        oz = (lb * cdz + lc * dbz + ld * bcz) / det
-        e2 = min(lb, lc, ld, (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2,
-                 (dx - bx) ** 2 + (dy - by) ** 2 + (dz - bz) ** 2, (dx - cx) ** 2 + (dy - cy) ** 2 + (dz - cz) ** 2)
+        x, y, z, det, e2 = circumsphere_terms(P, a, b, c, d)
+        ox, oy, oz = x / det, y / det, z / det
         slots[k] = t
         R[k] = np.sqrt(ox * ox + oy * oy + oz * oz)
         lmin[k] = np.sqrt(e2)
