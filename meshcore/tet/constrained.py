@@ -5,23 +5,29 @@
 Method (boundary regeneration by cavity re-tetrahedralisation: P.-L. George, F. Hecht and E. Saltel 1991;
 H. Si and K. Gärtner 2005, as in TetGen):
 
-1. missing: the input triangles that are no face of the tetrahedralisation;
-2. cavity: every tetrahedron that a missing triangle cuts (a separating-axis test, in floating point; a
-   tetrahedron that only touches the triangle on its border is not taken), found by walking the faces from
-   the tetrahedra at the triangle's corners;
+1. missing: the input triangles that are no face of the tetrahedralisation, in groups joined across their
+   missing edges (a coplanar square split along the other diagonal is one group, so a group's border edges
+   are mesh edges), recovered one group after the other;
+2. cavity: every tetrahedron whose section by a triangle's plane overlaps the open triangle (separating axes in
+   the plane, floating point; a tetrahedron that only touches it at a corner or along an edge is not taken),
+   found by walking the faces from the tetrahedra at the triangle's corners;
 3. front: the cavity's faces shared with a tetrahedron kept, oriented into the cavity, and every input
    triangle inside the cavity (the missing ones, and present ones between two cavity tetrahedra) on both of
    its sides;
 4. fill, in this order: the Delaunay tetrahedralisation of the cavity's vertices, flooded from the front
    without crossing a front face, when every front face is one of its faces; else the cavity is cut into
    its pieces (around each front edge the faces are sorted by angle, and the wedge between two consecutive
-   ones is one piece's) and each piece is closed on its own: by the Delaunay tetrahedralisation of its
-   vertices, by the cone from one of its vertices, or by the cone from a new interior point that sees every
-   face of the piece strictly (Schönhardt's polyhedron needs one);
+   ones is one piece's; a shell nested in a piece joins it by winding number) and each piece is closed on
+   its own: by the Delaunay tetrahedralisation of its vertices, by the cone from one of its vertices, or by
+   the cone from a new interior point that sees every face of the piece strictly (Schönhardt's polyhedron
+   needs one); a fill with a tetrahedron flatter than ``front.ETA_FLAT`` is no fill;
 5. when a fill fails the cavity grows (Si's cavity expansion): by the tetrahedron behind each front face the
-   Delaunay tetrahedralisation lacks, and by the tetrahedra at the vertices of a piece nothing closed; at
-   most ``GROW_ROUNDS`` times, then a MeshError;
-6. the fill replaces the cavity in the living tetrahedralisation, its adjacency matched by face keys.
+   Delaunay tetrahedralisation lacks, by the tetrahedra at the vertices of a piece nothing closed, else by a
+   layer; at most ``GROW_ROUNDS`` times, then a MeshError;
+6. the fill replaces the cavity in the living tetrahedralisation, its adjacency matched by face keys;
+7. slivers flat to rounding the Delaunay tetrahedralisation has in the material (on quads planar only up to
+   rounding) are filled again: the ring of their edge that is no input edge without a new point (an edge
+   removal), else with their neighbours; those left are counted (the mesher refuses a mesh that keeps one).
 
 Guarantee: each fill is certified exactly before it is written: every new tetrahedron is positive by exact
 ``orient3d``, and its outward faces are the cavity's border faces (once, facing the same way) and interior
@@ -29,7 +35,7 @@ faces (twice, facing opposite ways); so the fill tiles the cavity (its covering 
 winding number, 1) and every input triangle inside it is a face.  No point is added on the surface; the
 interior points added are only those pieces with no tetrahedralisation of their own vertices need.  The
 result is a tetrahedralisation of the box, no longer Delaunay: refinement's protected insertion therefore
-refuses a point whose cavity is not star-shaped from it (``tet.insertion``).
+runs in walls mode (``tet.insertion``: cavities bounded by the recovered faces and shrunk to be star-shaped).
 """
 
 from __future__ import annotations
