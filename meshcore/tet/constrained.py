@@ -182,16 +182,11 @@ def _cavity(P, tet, adj, nt, inf, tris, seeds, seed_start, tol, inc, first):
 
 # -- keys of oriented faces ---------------------------------------------------------------------------------
 
-def _rotated(F):
-    """Each oriented triangle rotated to start at its smallest vertex (same orientation)."""
-    r = np.argmin(F, axis=1)
-    rows = np.arange(len(F))
-    return np.stack([F[rows, r], F[rows, (r + 1) % 3], F[rows, (r + 2) % 3]], axis=1)
-
-
 def _keys(F, n):
-    R = _rotated(F)
-    return (R[:, 0] * n + R[:, 1]) * n + R[:, 2]
+    """A key of each oriented triangle (``tet.aft``'s: its rotation starting at the smallest vertex)."""
+    from .aft import _oriented_keys
+
+    return _oriented_keys(F, n)
 
 
 def _unoriented(F, n):
