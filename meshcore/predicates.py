@@ -36,8 +36,15 @@ cocircular (a hole's or a gear's points, as cos and sin round them) in about
 50 ns, where stage B took 2 us.  Then, when the differences are exact and no
 operation of stage A rounded (checked with the same error-free transforms;
 integer grids, where every square is cocircular), stage A's value is exact
-and returned.  orient3d runs A-B-D and insphere A-D (their later stages are
-rare and only cost time).
+and returned.  orient3d runs A-B-D.  insphere runs A-D with the same two
+additions before B, in one function: its second-order stage is within 202 u^2
+of stage A's permanent (``_insphere_second_order``), so a value beyond 256 u^2
+of it has the exact sign, and when no difference and no operation rounded its
+value is the determinant itself.  That decides a sphere's or a torus's
+vertices (near-cospherical as floating point rounds them: every test of an
+icosphere's Delaunay tetrahedralisation) in about 0.5 us on average, where
+stages B-D took 7 us, and a lattice's exactly cospherical points without
+expansions.
 
 The kernels are numba functions over float64 scalars, compiled without fastmath
 (reassociation or fused multiply-add would break the error-free transforms)
@@ -80,6 +87,9 @@ ISPERRBOUND_B = (5.0 + 72.0 * EPSILON) * EPSILON
 # correction; the correction here is the same first-order term grouped by cofactors, so the bound is taken
 # twice as large (a larger bound is always safe: it only sends more cases to the exact stage)
 ISPERRBOUND_C = 2.0 * (71.0 + 1408.0 * EPSILON) * EPSILON * EPSILON
+# insphere's second-order stage (``_insphere_second_order``): its error is at most 202 eps^2 times the
+# permanent (plus terms of order eps^3), derived in that function's docstring; 256 leaves the margin
+ISPERRBOUND_S = 256.0 * EPSILON * EPSILON
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -953,6 +963,155 @@ def _insphere_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez, 
     return _insphere_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez)
 
 
+# -- insphere's second-order stage ----------------------------------------------------------
+
+@njit(**_JIT)
+def _cross_second_order(x1, y1, x2, y2):
+    """x1 y2 - x2 y1 as (xs, k, r): the exact cross is xs + xse + f1 - f2 (``two_product``, ``two_sum``) and
+    k is that rest rounded, so xs + k is the cross to first order in u; r is the sum of the absolute
+    rounding errors (zero exactly when no operation rounded)."""
+    q1, f1 = two_product(x1, y2)
+    q2, f2 = two_product(x2, y1)
+    xs, xse = two_sum(q1, -q2)
+    return xs, xse + (f1 - f2), (abs(f1) + abs(f2)) + abs(xse)
+
+
+@njit(**_JIT)
+def _triple_second_order(z1, c1, k1, z2, c2, k2, z3, c3, k3):
+    """z1 c1* + z2 c2* + z3 c3* with c* = c + k (crosses from ``_cross_second_order``), as (ts, tau, r):
+    ts the rounded sum of the rounded products, tau the rest to first order, r the sum of the absolute
+    rounding errors met (zero exactly when no product or sum rounded and every k is zero)."""
+    r1, e1 = two_product(z1, c1)
+    r2, e2 = two_product(z2, c2)
+    r3, e3 = two_product(z3, c3)
+    s1, g1 = two_sum(r1, r2)
+    ts, g2 = two_sum(s1, r3)
+    tau = (g1 + g2) + (((e1 + z1 * k1) + (e2 + z2 * k2)) + (e3 + z3 * k3))
+    return ts, tau, (abs(e1) + abs(e2) + abs(e3)) + (abs(g1) + abs(g2)) + (abs(k1) + abs(k2) + abs(k3))
+
+
+@njit(**_JIT)
+def _lift_second_order(x, y, z):
+    """x^2 + y^2 + z^2 as (ls, lam, r): ls rounded, ls + lam the exact value to first order, r the sum of
+    the absolute rounding errors."""
+    p1, e1 = two_product(x, x)
+    p2, e2 = two_product(y, y)
+    p3, e3 = two_product(z, z)
+    s, g1 = two_sum(p1, p2)
+    ls, g2 = two_sum(s, p3)
+    return ls, (g1 + g2) + ((e1 + e2) + e3), (abs(e1) + abs(e2) + abs(e3)) + (abs(g1) + abs(g2))
+
+
+@njit(**_JIT)
+def _insphere_second_order(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez, permanent):
+    """insphere to second order in the rounding unit u = 2^-53, as (value, certain, exact).
+
+    With the differences A = a - e, ..., D = d - e rounded and their tails t (A* = A + t exactly),
+
+        insphere = L(D*) T(A*, B*, C*) - L(C*) T(D*, A*, B*) + L(B*) T(C*, D*, A*) - L(A*) T(B*, C*, D*),
+
+    L the squared length and T the 3x3 determinant, each cofactor L* T* a sum of monomials of degree 5 in
+    the differences.  Each is evaluated as h + he + w + v + R:
+
+    - L = ls + lam and T = ts + tau exactly (``two_product``/``two_sum`` on every product and sum, with
+      lam and tau the rests: |lam| <= 3 u L, |tau| <= 5 u pi, pi the permanent of T), and h + he = ls ts
+      exactly; w = ls tau + ts lam in floating point (within 47 u^2 P_i, P_i = L pi), lam tau left out
+      (<= 15 u^2 P_i);
+    - v = dL T + L dT, the first-order effect of the tails (dL = 2 A.t, dT one row of tails at a time),
+      in floating point with the rounded L and T (within 56 u^2 P_i);
+    - R, the rest of degree 2 and more in the tails: each monomial moves by at most
+      ((1 + u)^5 - 1 - 5u) of itself, so |R| <= 10 u^2 P_i.
+
+    The four h are added exactly (``two_sum``), and the four he + w + v and the sums' rounding errors
+    (within 17 u P in all, P = sum P_i) within 74 u^2 P.  So the value before its last rounding is within
+    202 u^2 P (1 + O(u)) of the determinant; stage A's ``permanent`` is P to within a relative 13 u, and a value beyond
+    ISPERRBOUND_S = 256 u^2 of it has the exact sign (certain).  Exactly cospherical points never clear
+    it.  When no tail is nonzero and no product or sum rounded (``exact``: small integer or dyadic grids,
+    where spheres through lattice points are common) the value is the determinant itself.
+    """
+    aex = ax - ex
+    bex = bx - ex
+    cex = cx - ex
+    dex = dx - ex
+    aey = ay - ey
+    bey = by - ey
+    cey = cy - ey
+    dey = dy - ey
+    aez = az - ez
+    bez = bz - ez
+    cez = cz - ez
+    dez = dz - ez
+    aext = two_diff_tail(ax, ex, aex)
+    aeyt = two_diff_tail(ay, ey, aey)
+    aezt = two_diff_tail(az, ez, aez)
+    bext = two_diff_tail(bx, ex, bex)
+    beyt = two_diff_tail(by, ey, bey)
+    bezt = two_diff_tail(bz, ez, bez)
+    cext = two_diff_tail(cx, ex, cex)
+    ceyt = two_diff_tail(cy, ey, cey)
+    cezt = two_diff_tail(cz, ez, cez)
+    dext = two_diff_tail(dx, ex, dex)
+    deyt = two_diff_tail(dy, ey, dey)
+    dezt = two_diff_tail(dz, ez, dez)
+    tails = ((abs(aext) + abs(aeyt) + abs(aezt)) + (abs(bext) + abs(beyt) + abs(bezt))
+             + (abs(cext) + abs(ceyt) + abs(cezt)) + (abs(dext) + abs(deyt) + abs(dezt)))
+
+    # the six xy crosses and the four determinants, as stage A groups them
+    ab, kab, rab = _cross_second_order(aex, aey, bex, bey)
+    bc, kbc, rbc = _cross_second_order(bex, bey, cex, cey)
+    cd, kcd, rcd = _cross_second_order(cex, cey, dex, dey)
+    da, kda, rda = _cross_second_order(dex, dey, aex, aey)
+    ac, kac, rac = _cross_second_order(aex, aey, cex, cey)
+    bd, kbd, rbd = _cross_second_order(bex, bey, dex, dey)
+    tabc, uabc, r1 = _triple_second_order(aez, bc, kbc, -bez, ac, kac, cez, ab, kab)  # T(A, B, C)
+    tbcd, ubcd, r2 = _triple_second_order(bez, cd, kcd, -cez, bd, kbd, dez, bc, kbc)  # T(B, C, D)
+    tcda, ucda, r3 = _triple_second_order(cez, da, kda, dez, ac, kac, aez, cd, kcd)  # T(C, D, A)
+    tdab, udab, r4 = _triple_second_order(dez, ab, kab, aez, bd, kbd, bez, da, kda)  # T(D, A, B)
+    la, lama, r5 = _lift_second_order(aex, aey, aez)
+    lb, lamb, r6 = _lift_second_order(bex, bey, bez)
+    lc, lamc, r7 = _lift_second_order(cex, cey, cez)
+    ld, lamd, r8 = _lift_second_order(dex, dey, dez)
+
+    # the leading products exactly, with the signs of the expansion
+    hd, hed = two_product(ld, tabc)
+    hc, hec = two_product(lc, tdab)
+    hb, heb = two_product(lb, tcda)
+    ha, hea = two_product(la, tbcd)
+    s1, g1 = two_sum(hd, -hc)
+    s2, g2 = two_sum(s1, hb)
+    s3, g3 = two_sum(s2, -ha)
+    exact = tails == 0.0 and (((rab + rbc) + (rcd + rda)) + (rac + rbd) + ((r1 + r2) + (r3 + r4))
+                              + ((r5 + r6) + (r7 + r8)) + ((abs(hed) + abs(hec)) + (abs(heb) + abs(hea)))
+                              + (abs(g1) + abs(g2) + abs(g3))) == 0.0
+    if exact:
+        return s3, True, True
+
+    # first order: the rests of L and T, and the tails (dL = 2 A.t; dT a row of tails at a time)
+    dla = 2.0 * (aex * aext + aey * aeyt + aez * aezt)
+    dlb = 2.0 * (bex * bext + bey * beyt + bez * bezt)
+    dlc = 2.0 * (cex * cext + cey * ceyt + cez * cezt)
+    dld = 2.0 * (dex * dext + dey * deyt + dez * dezt)
+    dabc = ((_det3(aext, aeyt, aezt, bex, bey, bez, cex, cey, cez)
+             + _det3(aex, aey, aez, bext, beyt, bezt, cex, cey, cez))
+            + _det3(aex, aey, aez, bex, bey, bez, cext, ceyt, cezt))
+    dbcd = ((_det3(bext, beyt, bezt, cex, cey, cez, dex, dey, dez)
+             + _det3(bex, bey, bez, cext, ceyt, cezt, dex, dey, dez))
+            + _det3(bex, bey, bez, cex, cey, cez, dext, deyt, dezt))
+    dcda = ((_det3(cext, ceyt, cezt, dex, dey, dez, aex, aey, aez)
+             + _det3(cex, cey, cez, dext, deyt, dezt, aex, aey, aez))
+            + _det3(cex, cey, cez, dex, dey, dez, aext, aeyt, aezt))
+    ddab = ((_det3(dext, deyt, dezt, aex, aey, aez, bex, bey, bez)
+             + _det3(dex, dey, dez, aext, aeyt, aezt, bex, bey, bez))
+            + _det3(dex, dey, dez, aex, aey, aez, bext, beyt, bezt))
+    vd = (hed + (ld * uabc + tabc * lamd)) + (dld * tabc + ld * dabc)
+    vc = (hec + (lc * udab + tdab * lamc)) + (dlc * tdab + lc * ddab)
+    vb = (heb + (lb * ucda + tcda * lamb)) + (dlb * tcda + lb * dcda)
+    va = (hea + (la * ubcd + tbcd * lama)) + (dla * tbcd + la * dbcd)
+    det = s3 + (((vd - vc) + (vb - va)) + ((g1 + g2) + g3))
+    errbound = ISPERRBOUND_S * permanent
+    return det, det > errbound or -det > errbound, False
+
+
 @njit(**_JIT)
 def insphere(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez):
     """> 0 if e is inside the sphere through a, b, c, d (with orient3d(a,b,c,d) > 0), 0 on it.
@@ -1020,5 +1179,11 @@ def insphere(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez):
                  + (p_bc * az_ + p_ac * bz_ + p_ab * cz_) * dlift)
     errbound = ISPERRBOUND_A * permanent
     if det > errbound or -det > errbound:
+        return det
+    # near-cospherical points (a sphere's or a torus's vertices as floating point rounds them) and lattice
+    # points are decided here in about 0.1 us; stage B's expansions took several
+    det, certain, exact = _insphere_second_order(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez,
+                                                 permanent)
+    if certain or exact:
         return det
     return _insphere_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez, permanent)

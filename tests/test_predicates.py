@@ -480,3 +480,102 @@ def test_insphere_on_near_cospherical_points_matches_the_exact_reference(pts):
     a, b, c, d, e = pts
     assert s_insphere(a, b, c, d, e) == ref_insphere(a, b, c, d, e)
 
+
+
+def _insphere_value(a, b, c, d, e):
+    """The exact insphere determinant (a Fraction), in stage A's cofactor form over the differences to e."""
+    A, B, C, D = ([Fraction(p[i]) - Fraction(e[i]) for i in range(3)] for p in (a, b, c, d))
+
+    def det3(p, q, r):
+        return (p[0] * (q[1] * r[2] - q[2] * r[1]) - p[1] * (q[0] * r[2] - q[2] * r[0])
+                + p[2] * (q[0] * r[1] - q[1] * r[0]))
+
+    def lift(p):
+        return p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+
+    return lift(D) * det3(A, B, C) - lift(C) * det3(D, A, B) + lift(B) * det3(C, D, A) - lift(A) * det3(B, C, D)
+
+
+def _insphere_permanent(a, b, c, d, e):
+    """Stage A's permanent, in the same floating-point operations."""
+    (aex, aey, aez), (bex, bey, bez), (cex, cey, cez), (dex, dey, dez) = (
+        tuple(float(p[i]) - float(e[i]) for i in range(3)) for p in (a, b, c, d))
+    p_ab = abs(aex * bey) + abs(bex * aey)
+    p_bc = abs(bex * cey) + abs(cex * bey)
+    p_cd = abs(cex * dey) + abs(dex * cey)
+    p_da = abs(dex * aey) + abs(aex * dey)
+    p_ac = abs(aex * cey) + abs(cex * aey)
+    p_bd = abs(bex * dey) + abs(dex * bey)
+    alift, blift = aex * aex + aey * aey + aez * aez, bex * bex + bey * bey + bez * bez
+    clift, dlift = cex * cex + cey * cey + cez * cez, dex * dex + dey * dey + dez * dez
+    az_, bz_, cz_, dz_ = abs(aez), abs(bez), abs(cez), abs(dez)
+    return ((p_cd * bz_ + p_bd * cz_ + p_bc * dz_) * alift + (p_da * cz_ + p_ac * dz_ + p_cd * az_) * blift
+            + (p_ab * dz_ + p_bd * az_ + p_da * bz_) * clift + (p_bc * az_ + p_ac * bz_ + p_ab * cz_) * dlift)
+
+
+def _check_insphere_second_order(a, b, c, d, e):
+    """insphere's second-order stage against the exact determinant: within the error its docstring derives
+    (202 u^2 of the permanent, plus the last rounding), of the exact sign whenever it says it is certain, and
+    the determinant itself when it says it is exact.  Returns whether it decided."""
+    from meshcore import predicates as P
+
+    perm = _insphere_permanent(a, b, c, d, e)
+    value, certain, exact = P._insphere_second_order(*a, *b, *c, *d, *e, perm)
+    truth = _insphere_value(a, b, c, d, e)
+    u = Fraction(1, 2 ** 53)
+    assert abs(Fraction(value) - truth) <= 203 * u * u * Fraction(perm) + 2 * u * abs(Fraction(value))
+    if exact:
+        assert Fraction(value) == truth
+    if certain and not exact:
+        assert _sign(value) == _sign(truth)
+        assert abs(value) > P.ISPERRBOUND_S * perm
+    assert s_insphere(a, b, c, d, e) == _sign(truth)
+    return certain or exact
+
+
+@settings(max_examples=400, deadline=None)
+@given(near_cospherical())
+def test_insphere_second_order_stage_on_near_cospherical_points(pts):
+    _check_insphere_second_order(*pts)
+
+
+@st.composite
+def lattice_quintuples(draw):
+    """Five points of a small dyadic lattice, often on one sphere (a cube's grid points, a refinement's
+    midpoints), moved by a dyadic offset or far out, where the differences still are exact or no longer."""
+    base = draw(st.sampled_from([0.0, 0.5, -3.0, 1e3, 2.0 ** 40 + 0.25]))
+    step = draw(st.sampled_from([1.0, 0.25, 0.1, 2.0 ** -20]))
+    pts = [tuple(base + step * draw(st.integers(-3, 3)) for _ in range(3)) for _ in range(5)]
+    return tuple(pts)
+
+
+@settings(max_examples=400, deadline=None)
+@given(lattice_quintuples())
+def test_insphere_second_order_stage_on_lattice_points(pts):
+    _check_insphere_second_order(*pts)
+
+
+def test_insphere_second_order_stage_decides_sphere_and_torus_vertices():
+    """The vertices of an icosphere (all on one sphere up to rounding) and of a torus (on common circles), five
+    at a time: the second-order stage decides nearly all (stage B and the exact stage took several us each),
+    with the exact sign; the integer points of a sphere (exactly cospherical) it decides as exact zeros."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_stuffing import icosphere, torus
+
+    rng = np.random.default_rng(3)
+    for surface in (icosphere(), torus(nu=16, nv=8)):
+        P = np.asarray(surface.points, dtype=np.float64)
+        decided = 0
+        for _ in range(300):
+            a, b, c, d, e = (tuple(P[k]) for k in rng.choice(len(P), 5, replace=False))
+            decided += _check_insphere_second_order(a, b, c, d, e)
+        assert decided >= 0.95 * 300
+    sph = [tuple(float(v) for v in p) for p in sorted(
+        {(x, y, z) for x in range(-3, 4) for y in range(-3, 4) for z in range(-3, 4) if x * x + y * y + z * z == 9})]
+    for _ in range(100):
+        pts = [sph[k] for k in rng.choice(len(sph), 5, replace=False)]
+        assert _check_insphere_second_order(*pts)
+        assert insphere(*pts[0], *pts[1], *pts[2], *pts[3], *pts[4]) == 0.0
