@@ -56,14 +56,14 @@ _COPLANAR = 2  # all points in one plane
 _JIT = dict(cache=True, nogil=True)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _beyond(P, a, b, c, p):
     """> 0 when p lies beyond the outward face (a, b, c); exact sign."""
     return -orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
                      P[p, 0], P[p, 1], P[p, 2])
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _in_sphere(P, tet, t, p):
     """> 0 when p lies strictly inside the circumsphere of the finite tetrahedron t (positive volume)."""
     a, b, c, d = tet[4 * t], tet[4 * t + 1], tet[4 * t + 2], tet[4 * t + 3]
@@ -72,7 +72,7 @@ def _in_sphere(P, tet, t, p):
                     P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2])
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _ghost_slot(tet, t, inf):
     for i in range(4):
         if tet[4 * t + i] == inf:
@@ -80,7 +80,7 @@ def _ghost_slot(tet, t, inf):
     return -1
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _conflict(P, tet, adj, t, p, inf, face):
     """True when p is strictly inside t's circumsphere (a ghost's: beyond its hull face, or in its plane and
     inside the face's circumcircle)."""
@@ -143,6 +143,181 @@ def _first_tetrahedron(P, order):
     return i0, i1, i2, -1, _COPLANAR
 
 
+_GROW = 3  # an insertion found a work array too short: grown, then the same point again
+
+
+@njit(**_JIT)
+def _insert_run(P, order, k0, dup, placed, face, inf, tet, adj, mark, cavity, bface, free, newt, fverts, hkey, hval,
+                hused, state):
+    """Insert the points order[k0:] one Bowyer-Watson step each; returns (k, status): _OK when all are in, or
+    _GROW with k the point whose step found ``tet`` (and ``adj``, ``mark``), the cavity, border, free list or
+    hash too short (nothing of that step is written; the caller grows the arrays and calls again from k).
+
+    No array is reassigned here: numba would count references at every such assignment in the loop, two atomic
+    operations each, which cost more than the predicates.  ``state`` carries (tetrahedra, free slots, last
+    tetrahedron made, cavity stamp, random state) between calls."""
+    nt, nfree, last, stamp = state[0], state[1], state[2], state[3]
+    rng = np.uint64(state[4])
+    hmask = hkey.shape[0] - 1
+    for k in range(k0, order.shape[0]):
+        p = order[k]
+        if placed[p]:
+            continue
+        # -- locate: visibility walk over finite tetrahedra
+        t = last
+        if tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
+            t = 0
+            while tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
+                t += 1
+        start = -1
+        while True:
+            rng ^= rng << np.uint64(13)
+            rng ^= rng >> np.uint64(7)
+            rng ^= rng << np.uint64(17)
+            r = np.int64(rng & np.uint64(3))
+            moved = False
+            for s in range(4):
+                i = (r + s) & 3
+                u, v, w = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+                if orient3d(P[u, 0], P[u, 1], P[u, 2], P[v, 0], P[v, 1], P[v, 2], P[w, 0], P[w, 1], P[w, 2],
+                            P[p, 0], P[p, 1], P[p, 2]) < 0.0:  # p beyond the face
+                    nb = adj[4 * t + i] >> 2
+                    if (tet[4 * nb] == inf or tet[4 * nb + 1] == inf or tet[4 * nb + 2] == inf
+                            or tet[4 * nb + 3] == inf):
+                        start = nb
+                    else:
+                        t = nb
+                        moved = True
+                    break
+            if start >= 0 or not moved:
+                break
+        if start < 0:
+            start = t
+            # p in the closed tetrahedron t: a duplicate when it is one of its vertices
+            is_dup = -1
+            for i in range(4):
+                q = tet[4 * t + i]
+                if P[q, 0] == P[p, 0] and P[q, 1] == P[p, 1] and P[q, 2] == P[p, 2]:
+                    is_dup = q
+            if is_dup >= 0:
+                dup[p] = is_dup
+                placed[p] = True
+                continue
+        # -- cavity: depth-first over conflicting neighbours
+        stamp += 1
+        cavity[0] = start
+        mark[start] = stamp
+        nc = 1
+        nb_ = 0
+        top = 0
+        short = False
+        while top < nc and not short:
+            t = cavity[top]
+            top += 1
+            for i in range(4):
+                e = adj[4 * t + i]
+                u = e >> 2
+                if mark[u] == stamp:
+                    continue
+                # u in conflict: p strictly inside its circumsphere (a ghost's: beyond its hull face, or in its
+                # plane and inside the circumsphere of the finite tetrahedron across it); written out here, as a
+                # function taking the arrays would cost reference counts on every call
+                g = -1
+                for j in range(4):
+                    if tet[4 * u + j] == inf:
+                        g = j
+                x = u
+                hit = False
+                if g >= 0:
+                    a, b, c = tet[4 * u + face[g, 0]], tet[4 * u + face[g, 1]], tet[4 * u + face[g, 2]]
+                    o = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                                 P[p, 0], P[p, 1], P[p, 2])
+                    hit = o > 0.0  # beyond the hull face (which faces into the hull)
+                    x = adj[4 * u + g] >> 2 if o == 0.0 else -1
+                if x >= 0:
+                    a, b, c, d = tet[4 * x], tet[4 * x + 1], tet[4 * x + 2], tet[4 * x + 3]
+                    # insphere is positive inside for orient3d > 0, which is negative volume: a and b swapped
+                    hit = insphere(P[b, 0], P[b, 1], P[b, 2], P[a, 0], P[a, 1], P[a, 2], P[c, 0], P[c, 1], P[c, 2],
+                                   P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0
+                if hit:
+                    if nc >= cavity.shape[0]:
+                        short = True
+                        break
+                    mark[u] = stamp
+                    cavity[nc] = u
+                    nc += 1
+                else:
+                    if nb_ >= bface.shape[0]:
+                        short = True
+                        break
+                    bface[nb_] = 4 * t + i
+                    nb_ += 1
+        # (a tetrahedron tested out of conflict never joins later: the test does not change)
+        if (short or nb_ > newt.shape[0] or nb_ > fverts.shape[0] or nfree + nc > free.shape[0]
+                or 4 * (nt + nb_) > tet.shape[0] or 4 * nb_ > hkey.shape[0]):
+            state[0], state[1], state[2], state[3], state[4] = nt, nfree, last, stamp, np.int64(rng)
+            return k, _GROW
+        placed[p] = True
+        # -- fill: one new tetrahedron (p, a, b, c) per boundary face (a, b, c); slots of the cavity reused,
+        # so every boundary face is read before any slot is written
+        for j in range(nb_):
+            f = bface[j]
+            t, i = f >> 2, f & 3
+            fverts[j, 0] = tet[4 * t + face[i, 0]]
+            fverts[j, 1] = tet[4 * t + face[i, 1]]
+            fverts[j, 2] = tet[4 * t + face[i, 2]]
+            fverts[j, 3] = adj[f]
+        for j in range(nc):
+            free[nfree] = cavity[j]
+            nfree += 1
+        for j in range(nb_):
+            fa, fb, fc, outer = fverts[j, 0], fverts[j, 1], fverts[j, 2], fverts[j, 3]
+            if nfree > 0:
+                nfree -= 1
+                s = free[nfree]
+            else:
+                s = nt
+                nt += 1
+            newt[j] = s
+            tet[4 * s], tet[4 * s + 1], tet[4 * s + 2], tet[4 * s + 3] = p, fa, fb, fc
+            adj[4 * s] = outer
+            adj[outer] = 4 * s
+        # the new tetrahedra's faces through p: directed edge (x -> y) of face j meets (y -> x)
+        nused = 0
+        for j in range(nb_):
+            s = newt[j]
+            for i in range(1, 4):
+                x, y = tet[4 * s + face[i, 1]], tet[4 * s + face[i, 2]]
+                want = np.int64(y) * np.int64(inf + 1) + np.int64(x)
+                h = (want * np.int64(0x9E3779B1)) & hmask
+                while hkey[h] != -1 and hkey[h] != want:  # past tombstones (-2) too
+                    h = (h + 1) & hmask
+                if hkey[h] == want:
+                    o = hval[h]
+                    adj[4 * s + i] = o
+                    adj[o] = 4 * s + i
+                    hkey[h] = -2  # matched: a tombstone, the probe chain stays intact
+                else:
+                    key = np.int64(x) * np.int64(inf + 1) + np.int64(y)
+                    h = (key * np.int64(0x9E3779B1)) & hmask
+                    while hkey[h] >= 0:
+                        h = (h + 1) & hmask
+                    hkey[h] = key
+                    hval[h] = 4 * s + i
+                    hused[nused] = h
+                    nused += 1
+        for j in range(nused):  # clear only what this insertion used
+            hkey[hused[j]] = -1
+        # mark the unused slots dead; the last finite new tetrahedron starts the next walk
+        for j in range(nfree):
+            tet[4 * free[j]] = -1
+        for j in range(nb_):
+            if _ghost_slot(tet, newt[j], inf) < 0:
+                last = newt[j]
+    state[0], state[1], state[2], state[3], state[4] = nt, nfree, last, stamp, np.int64(rng)
+    return order.shape[0], _OK
+
+
 @njit(**_JIT)
 def _tetrahedralise(P, order, dup, face, seed):
     """All points of ``order`` into a Delaunay tetrahedralisation with ghosts; returns (tet, adj, nt, status).
@@ -183,167 +358,43 @@ def _tetrahedralise(P, order, dup, face, seed):
                             adj[4 * g + j] = 4 * h + k
     for k in range(order.shape[0]):
         dup[order[k]] = -1
-
-    # work arrays
-    cavity = np.empty(256, dtype=np.int64)
-    mark = np.zeros(cap // 4, dtype=np.int64)  # stamp of the insertion whose cavity holds the tetrahedron
-    bface = np.empty(256, dtype=np.int64)  # boundary faces: 4 t + i of the cavity tetrahedron
-    free = np.empty(256, dtype=np.int64)
-    nfree = 0
-    hsize = 1024
-    hkey = np.full(hsize, -1, dtype=np.int64)
-    hval = np.empty(hsize, dtype=np.int64)
-    hused = np.empty(hsize, dtype=np.int64)
-    newt = np.empty(256, dtype=np.int64)
-    fverts = np.empty((256, 4), dtype=np.int64)  # per boundary face: its three vertices and the outer face
-    last = 0
-    rng = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(12345)
-    stamp = 0
     placed = np.zeros(P.shape[0], dtype=np.bool_)
     placed[a] = placed[b] = placed[c] = placed[d] = True
-    for k in range(order.shape[0]):
-        p = order[k]
-        if placed[p]:
-            continue
-        # -- locate: visibility walk over finite tetrahedra
-        t = last
-        if tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
-            t = 0
-            while tet[4 * t] < 0 or _ghost_slot(tet, t, inf) >= 0:
-                t += 1
-        start = -1
-        steps = 0
-        while True:
-            steps += 1
-            rng ^= rng << np.uint64(13)
-            rng ^= rng >> np.uint64(7)
-            rng ^= rng << np.uint64(17)
-            r = np.int64(rng & np.uint64(3))
-            moved = False
-            for s in range(4):
-                i = (r + s) & 3
-                u, v, w = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
-                if _beyond(P, u, v, w, p) > 0.0:
-                    nb = adj[4 * t + i] >> 2
-                    if _ghost_slot(tet, nb, inf) >= 0:
-                        start = nb
-                    else:
-                        t = nb
-                        moved = True
-                    break
-            if start >= 0 or not moved:
-                break
-        if start < 0:
-            start = t
-            # p in the closed tetrahedron t: a duplicate when it is one of its vertices
-            is_dup = -1
-            for i in range(4):
-                q = tet[4 * t + i]
-                if P[q, 0] == P[p, 0] and P[q, 1] == P[p, 1] and P[q, 2] == P[p, 2]:
-                    is_dup = q
-            if is_dup >= 0:
-                dup[p] = is_dup
-                continue
-        placed[p] = True
-        # -- cavity: depth-first over conflicting neighbours
-        stamp += 1
-        nc = 0
-        nb_ = 0
-        cavity[0] = start
-        mark[start] = stamp
-        nc = 1
-        top = 0
-        while top < nc:
-            t = cavity[top]
-            top += 1
-            for i in range(4):
-                e = adj[4 * t + i]
-                u = e >> 2
-                if mark[u] == stamp:
-                    continue
-                if _conflict(P, tet, adj, u, p, inf, face):
-                    mark[u] = stamp
-                    cavity = grow(cavity, nc + 1)
-                    cavity[nc] = u
-                    nc += 1
-                else:
-                    bface = grow(bface, nb_ + 1)
-                    bface[nb_] = 4 * t + i
-                    nb_ += 1
-        # (a tetrahedron tested out of conflict never joins later: the test does not change)
-        # -- fill: one new tetrahedron (p, a, b, c) per boundary face (a, b, c); slots of the cavity reused,
-        # so every boundary face is read before any slot is written
-        if fverts.shape[0] < nb_:
-            fverts = np.empty((2 * nb_, 4), dtype=np.int64)
-        for j in range(nb_):
-            f = bface[j]
-            t, i = f >> 2, f & 3
-            fverts[j, 0] = tet[4 * t + face[i, 0]]
-            fverts[j, 1] = tet[4 * t + face[i, 1]]
-            fverts[j, 2] = tet[4 * t + face[i, 2]]
-            fverts[j, 3] = adj[f]
-        for j in range(nc):
-            free = grow(free, nfree + 1)
-            free[nfree] = cavity[j]
-            nfree += 1
-        newt = grow(newt, nb_)
-        for j in range(nb_):
-            fa, fb, fc, outer = fverts[j, 0], fverts[j, 1], fverts[j, 2], fverts[j, 3]
-            if nfree > 0:
-                nfree -= 1
-                s = free[nfree]
-            else:
-                if 4 * (nt + 1) > tet.shape[0]:
-                    tet = grow(tet, 4 * (nt + 1))
-                    adj = grow(adj, tet.shape[0])
-                    mk = np.zeros(tet.shape[0] // 4, dtype=np.int64)
-                    mk[: mark.shape[0]] = mark
-                    mark = mk
-                s = nt
-                nt += 1
-            newt[j] = s
-            tet[4 * s], tet[4 * s + 1], tet[4 * s + 2], tet[4 * s + 3] = p, fa, fb, fc
-            adj[4 * s] = outer
-            adj[outer] = 4 * s
-        # the new tetrahedra's faces through p: directed edge (x -> y) of face j meets (y -> x)
-        while hsize < 4 * nb_:
-            hsize *= 2
-            hkey = np.full(hsize, -1, dtype=np.int64)
-            hval = np.empty(hsize, dtype=np.int64)
-            hused = np.empty(hsize, dtype=np.int64)
-        hmask = hsize - 1
-        nused = 0
-        for j in range(nb_):
-            s = newt[j]
-            for i in range(1, 4):
-                x, y = tet[4 * s + face[i, 1]], tet[4 * s + face[i, 2]]
-                want = np.int64(y) * np.int64(inf + 1) + np.int64(x)
-                h = (want * np.int64(0x9E3779B1)) & hmask
-                while hkey[h] != -1 and hkey[h] != want:  # past tombstones (-2) too
-                    h = (h + 1) & hmask
-                if hkey[h] == want:
-                    o = hval[h]
-                    adj[4 * s + i] = o
-                    adj[o] = 4 * s + i
-                    hkey[h] = -2  # matched: a tombstone, the probe chain stays intact
-                else:
-                    key = np.int64(x) * np.int64(inf + 1) + np.int64(y)
-                    h = (key * np.int64(0x9E3779B1)) & hmask
-                    while hkey[h] >= 0:
-                        h = (h + 1) & hmask
-                    hkey[h] = key
-                    hval[h] = 4 * s + i
-                    hused[nused] = h
-                    nused += 1
-        for j in range(nused):  # clear only what this insertion used
-            hkey[hused[j]] = -1
-        # mark the unused slots dead; the last finite new tetrahedron starts the next walk
-        for j in range(nfree):
-            tet[4 * free[j]] = -1
-        for j in range(nb_):
-            if _ghost_slot(tet, newt[j], inf) < 0:
-                last = newt[j]
-    return tet, adj, nt, _OK
+
+    # work arrays, grown (doubled) by the loop below when an insertion finds one too short
+    mark = np.zeros(cap // 4, dtype=np.int64)  # stamp of the insertion whose cavity holds the tetrahedron
+    cavity = np.empty(256, dtype=np.int64)
+    bface = np.empty(256, dtype=np.int64)  # boundary faces: 4 t + i of the cavity tetrahedron
+    free = np.empty(1024, dtype=np.int64)
+    newt = np.empty(256, dtype=np.int64)
+    fverts = np.empty((256, 4), dtype=np.int64)  # per boundary face: its three vertices and the outer face
+    hkey = np.full(1024, -1, dtype=np.int64)
+    hval = np.empty(1024, dtype=np.int64)
+    hused = np.empty(1024, dtype=np.int64)
+    state = np.zeros(5, dtype=np.int64)
+    state[0] = nt
+    state[4] = np.int64(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(12345))
+    k = 0
+    while True:
+        k, status = _insert_run(P, order, k, dup, placed, face, inf, tet, adj, mark, cavity, bface, free, newt,
+                                fverts, hkey, hval, hused, state)
+        if status == _OK:
+            break
+        # double every work array (a step needs at most a few of each; growth is rare)
+        tet = grow(tet, 2 * tet.shape[0])
+        adj = grow(adj, tet.shape[0])
+        mk = np.zeros(tet.shape[0] // 4, dtype=np.int64)
+        mk[: mark.shape[0]] = mark
+        mark = mk
+        cavity = grow(cavity, 2 * cavity.shape[0])
+        bface = grow(bface, 2 * bface.shape[0])
+        free = grow(free, max(2 * free.shape[0], tet.shape[0] // 4))
+        newt = grow(newt, 2 * newt.shape[0])
+        fverts = np.empty((2 * fverts.shape[0], 4), dtype=np.int64)
+        hkey = np.full(2 * hkey.shape[0], -1, dtype=np.int64)  # all -1: the hash is left empty after each step
+        hval = np.empty(hkey.shape[0], dtype=np.int64)
+        hused = np.empty(hkey.shape[0], dtype=np.int64)
+    return tet, adj, state[0], _OK
 
 
 def delaunay_full(points, seed: int = 0):

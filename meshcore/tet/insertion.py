@@ -45,6 +45,7 @@ from numba import njit
 
 from ..brio import brio_order_3d
 from ..errors import MeshError
+from ..predicates import insphere, orient3d
 from .delaunay import FACE, MAX_COORDINATE, _beyond, _conflict, _ghost_slot, _tetrahedralise
 
 GHOST = 1 << 30
@@ -133,9 +134,11 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
             for s in range(4):
                 i = (r + s) & 3
                 u, v, w = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
-                if _beyond(P, u, v, w, p) > 0.0:
+                if orient3d(P[u, 0], P[u, 1], P[u, 2], P[v, 0], P[v, 1], P[v, 2], P[w, 0], P[w, 1], P[w, 2],
+                            P[p, 0], P[p, 1], P[p, 2]) < 0.0:  # p beyond the face
                     nb = adj[4 * t + i] >> 2
-                    if _ghost_slot(tet, nb, inf) >= 0:
+                    if (tet[4 * nb] == inf or tet[4 * nb + 1] == inf or tet[4 * nb + 2] == inf
+                            or tet[4 * nb + 3] == inf):
                         start = nb
                     else:
                         t = nb
@@ -188,7 +191,25 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     out_face[3] = cons[e]
                     return ENCROACHED
                 continue
-            if _conflict(P, tet, adj, u, p, inf, face):
+            # u in conflict (``tet.delaunay._conflict``, written out as in ``tet.delaunay._insert_run``: a
+            # function taking the arrays costs reference counts on every call)
+            g = -1
+            for j in range(4):
+                if tet[4 * u + j] == inf:
+                    g = j
+            x = u
+            hit = False
+            if g >= 0:
+                a, b, c = tet[4 * u + face[g, 0]], tet[4 * u + face[g, 1]], tet[4 * u + face[g, 2]]
+                o = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                             P[p, 0], P[p, 1], P[p, 2])
+                hit = o > 0.0
+                x = adj[4 * u + g] >> 2 if o == 0.0 else -1
+            if x >= 0:
+                a, b, c, d = tet[4 * x], tet[4 * x + 1], tet[4 * x + 2], tet[4 * x + 3]
+                hit = insphere(P[b, 0], P[b, 1], P[b, 2], P[a, 0], P[a, 1], P[a, 2], P[c, 0], P[c, 1], P[c, 2],
+                               P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0
+            if hit:
                 if protect and cons[e] >= 0 and walls:
                     # constrained insertion: the cavity stops at the marked face (a border face, never crossed)
                     if nb_ >= bface.shape[0]:
@@ -376,9 +397,10 @@ def _insert_many(P, ids, hints, tet, adj, cons, region, fresh, ctr, free, mark, 
     ``ws``: ``_workspace()``'s arrays (the hash is left all -1 after each insertion, so they are reused)."""
     cavity, bface, fverts, newt, hkey, hval, hused = ws
     of = np.empty(4, dtype=np.int64)
+    nosegs = np.zeros(0, dtype=np.int64)
     for k in range(ids.shape[0]):
         s = _insert_point(P, ids[k], hints[k], False, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface,
-                          fverts, newt, hkey, hval, hused, face, inf, of, np.zeros(0, dtype=np.int64))
+                          fverts, newt, hkey, hval, hused, face, inf, of, nosegs)
         if s == FULL:
             return k
         status[k] = s
