@@ -58,6 +58,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from ..errors import MeshError
 from ..mesh import CellBlock, Mesh
@@ -255,6 +256,38 @@ def _pockets(P, faces):
     return [np.concatenate([parts[i] for i in np.flatnonzero(root == r)]) for r in np.unique(root)]
 
 
+@njit(cache=True, nogil=True)
+def _climb(N, off, x0, h, rounds):
+    """``_star_point``'s climb: from x0, steps along the soft-minimum-weighted mean of the unit normals N (the
+    faces' planes N.x = off), the temperature and the step falling geometrically; returns (the point with the
+    largest smallest signed distance met, that distance)."""
+    x = x0.copy()
+    best = x0.copy()
+    best_m = -np.inf
+    d = np.empty(N.shape[0])
+    for it in range(rounds):
+        m = np.inf
+        for i in range(N.shape[0]):
+            d[i] = N[i, 0] * x[0] + N[i, 1] * x[1] + N[i, 2] * x[2] - off[i]
+            m = min(m, d[i])
+        if m > best_m:
+            best[:] = x
+            best_m = m
+        tau = h * 0.1 * 0.98 ** it
+        gx, gy, gz, ws = 0.0, 0.0, 0.0, 0.0
+        for i in range(N.shape[0]):
+            w = np.exp(-(d[i] - m) / tau)
+            ws += w
+            gx += w * N[i, 0]
+            gy += w * N[i, 1]
+            gz += w * N[i, 2]
+        s = 0.2 * h * 0.99 ** it / ws
+        x[0] += s * gx
+        x[1] += s * gy
+        x[2] += s * gz
+    return best, best_m
+
+
 def _star_point(P, faces):
     """A point strictly on the positive side of every face (found in floats, checked exactly), or None.
 
@@ -266,16 +299,7 @@ def _star_point(P, faces):
     off = np.einsum("ij,ij->i", N, A)
     x = P[np.unique(faces)].mean(axis=0)
     h = float(np.linalg.norm(B - A, axis=1).mean())
-    best, best_m = x.copy(), -np.inf
-    for it in range(300):
-        d = N @ x - off
-        m = float(d.min())
-        if m > best_m:
-            best, best_m = x.copy(), m
-        tau = h * 0.1 * 0.98 ** it
-        w = np.exp(-(d - m) / tau)
-        w /= w.sum()
-        x = x + 0.2 * h * 0.99 ** it * (w @ N)
+    best, best_m = _climb(np.ascontiguousarray(N), off, x, h, 300)
     if best_m <= 0.0:
         return None
     Q = np.vstack([P, best[None]])
