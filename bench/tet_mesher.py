@@ -77,7 +77,9 @@ def main():
     global CLOCK
     if args.cpu:
         CLOCK = time.process_time
-    delaunay_mesh(cube(n=1), args.bound)  # warm-up
+    # warm-up: numba compiles (or loads) every kernel the timed runs take, keep_surface's walls-mode ones too
+    for warm in (cube(n=1), schoenhardt()) if args.keep_surface else (cube(n=1),):
+        delaunay_mesh(warm, args.bound, gabriel=args.gabriel, keep_surface=args.keep_surface)
     rows = []
     names = args.shapes.split(",") if args.shapes else [k for k in SHAPES if args.keep_surface or k != "schoenhardt"]
     for name in names:
