@@ -90,6 +90,7 @@ ISPERRBOUND_C = 2.0 * (71.0 + 1408.0 * EPSILON) * EPSILON * EPSILON
 # insphere's second-order stage (``_insphere_second_order``): its error is at most 202 eps^2 times the
 # permanent (plus terms of order eps^3), derived in that function's docstring; 256 leaves the margin
 ISPERRBOUND_S = 256.0 * EPSILON * EPSILON
+ORIENT3D_WS = 152  # the workspace ``_orient3d_exact_into`` cuts its expansions from
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -289,15 +290,16 @@ def _negate(elen, e):
 
 
 @njit(**_JIT)
-def _orient_xy_exact(px, py, qx, qy, rx, ry, out):
+def _orient_xy_exact(px, py, qx, qy, rx, ry, out, ws):
     """|px py 1; qx qy 1; rx ry 1| exactly (up to 12 components in out); returns the length.
 
-    The sum of the three edge cross products p x q + q x r + r x p.
+    The sum of the three edge cross products p x q + q x r + r x p.  ``ws``: workspace of 20 (the exact stages
+    cut theirs from one allocation: one per call, not one per expansion, was a third of their time).
     """
-    t1 = np.empty(4)
-    t2 = np.empty(4)
-    t3 = np.empty(4)
-    w = np.empty(8)
+    t1 = ws[0:4]
+    t2 = ws[4:8]
+    t3 = ws[8:12]
+    w = ws[12:20]
     cross_exact(px, py, qx, qy, t1)
     cross_exact(qx, qy, rx, ry, t2)
     cross_exact(rx, ry, px, py, t3)
@@ -428,21 +430,22 @@ def _incircle_exact(ax, ay, bx, by, cx, cy, dx, dy):
     incircle = la O(b,c,d) - lb O(a,c,d) + lc O(a,b,d) - ld O(a,b,c), with
     l the lift x^2 + y^2 and O the 3x3 orientation determinant.
     """
-    buf = np.empty(12 + 96 + 384 + 384 + 120)
+    buf = np.empty(12 + 96 + 384 + 384 + 120 + 20)
     o = buf[0:12]
     term = buf[12:108]
     acc = buf[108:492]
     work = buf[492:876]
     scratch = buf[876:996]
-    n = _orient_xy_exact(bx, by, cx, cy, dx, dy, o)
+    xy = buf[996:1016]
+    n = _orient_xy_exact(bx, by, cx, cy, dx, dy, o, xy)
     acclen = _lift_times(o, n, ax, ay, acc, scratch)
-    n = _orient_xy_exact(ax, ay, cx, cy, dx, dy, o)
+    n = _orient_xy_exact(ax, ay, cx, cy, dx, dy, o, xy)
     m = _lift_times(o, n, bx, by, term, scratch)
     acclen = _sub_into(acc, acclen, term, m, work)
-    n = _orient_xy_exact(ax, ay, bx, by, dx, dy, o)
+    n = _orient_xy_exact(ax, ay, bx, by, dx, dy, o, xy)
     m = _lift_times(o, n, cx, cy, term, scratch)
     acclen = _add_into(acc, acclen, term, m, work)
-    n = _orient_xy_exact(ax, ay, bx, by, cx, cy, o)
+    n = _orient_xy_exact(ax, ay, bx, by, cx, cy, o, xy)
     m = _lift_times(o, n, dx, dy, term, scratch)
     acclen = _sub_into(acc, acclen, term, m, work)
     return acc[acclen - 1]
@@ -639,23 +642,24 @@ def incircle(ax, ay, bx, by, cx, cy, dx, dy):
 # -- orient3d -------------------------------------------------------------------------
 
 @njit(**_JIT)
-def _orient3d_exact_into(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, acc):
+def _orient3d_exact_into(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, acc, ws):
     """The 4x4 determinant |x y z 1| of a, b, c, d exactly into acc (>= 96); returns its length.
 
-    orient3d = az O(b,c,d) - bz O(a,c,d) + cz O(a,b,d) - dz O(a,b,c).
+    orient3d = az O(b,c,d) - bz O(a,c,d) + cz O(a,b,d) - dz O(a,b,c).  ``ws``: workspace of ORIENT3D_WS.
     """
-    o = np.empty(12)
-    term = np.empty(24)
-    work = np.empty(96)
-    n = _orient_xy_exact(bx, by, cx, cy, dx, dy, o)
+    o = ws[0:12]
+    term = ws[12:36]
+    work = ws[36:132]
+    xy = ws[132:152]
+    n = _orient_xy_exact(bx, by, cx, cy, dx, dy, o, xy)
     acclen = scale_expansion_zeroelim(n, o, az, acc)
-    n = _orient_xy_exact(ax, ay, cx, cy, dx, dy, o)
+    n = _orient_xy_exact(ax, ay, cx, cy, dx, dy, o, xy)
     m = scale_expansion_zeroelim(n, o, bz, term)
     acclen = _sub_into(acc, acclen, term, m, work)
-    n = _orient_xy_exact(ax, ay, bx, by, dx, dy, o)
+    n = _orient_xy_exact(ax, ay, bx, by, dx, dy, o, xy)
     m = scale_expansion_zeroelim(n, o, cz, term)
     acclen = _add_into(acc, acclen, term, m, work)
-    n = _orient_xy_exact(ax, ay, bx, by, cx, cy, o)
+    n = _orient_xy_exact(ax, ay, bx, by, cx, cy, o, xy)
     m = scale_expansion_zeroelim(n, o, dz, term)
     acclen = _sub_into(acc, acclen, term, m, work)
     return acclen
@@ -718,9 +722,9 @@ def _orient3d_adapt(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, permanent):
         return det
 
     # stage D: exact from the raw coordinates
-    acc = np.empty(96)
-    n = _orient3d_exact_into(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, acc)
-    return acc[n - 1]
+    buf = np.empty(96 + ORIENT3D_WS)
+    n = _orient3d_exact_into(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, buf[:96], buf[96:])
+    return buf[n - 1]
 
 
 @njit(**_JIT)
@@ -761,15 +765,9 @@ def orient3d(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz):
 # -- insphere -------------------------------------------------------------------------
 
 @njit(**_JIT)
-def _lift3_times(e, elen, x, y, z, out):
-    """(x^2 + y^2 + z^2) * e exactly into out (>= 12 elen); returns the length."""
-    return _lift3_times_ws(e, elen, x, y, z, out, np.empty(2 * elen), np.empty(4 * elen), np.empty(4 * elen),
-                           np.empty(8 * elen))
-
-
-@njit(**_JIT)
 def _lift3_times_ws(e, elen, x, y, z, out, t1, t2, t3, s):
-    """``_lift3_times`` with its workspace given: t1 (2 elen), t2 and t3 (4 elen), s (8 elen)."""
+    """(x^2 + y^2 + z^2) * e exactly into out (>= 12 elen); returns the length.  Workspace: t1 (2 elen), t2 and t3
+    (4 elen), s (8 elen)."""
     n1 = scale_expansion_zeroelim(elen, e, x, t1)
     n2 = scale_expansion_zeroelim(n1, t1, x, t2)
     n1 = scale_expansion_zeroelim(elen, e, y, t1)
@@ -787,18 +785,23 @@ def _insphere_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez):
     insphere = -la O(b,c,d,e) + lb O(a,c,d,e) - lc O(a,b,d,e) + ld O(a,b,c,e) - le O(a,b,c,d)
     with l = x^2 + y^2 + z^2 and O the exact orient3d determinant.
     """
-    o = np.empty(96)
-    term = np.empty(1152)
-    acc = np.empty(5760)
-    work = np.empty(5760)
+    # one allocation, cut into the expansions and the workspaces of orient3d's and the lift's
+    buf = np.empty(96 + 1152 + 5760 + 5760 + 12 + ORIENT3D_WS + 18 * 96)
+    o = buf[0:96]
+    term = buf[96:1248]
+    acc = buf[1248:7008]
+    work = buf[7008:12768]
+    qx = buf[12768:12772]
+    qy = buf[12772:12776]
+    qz = buf[12776:12780]
+    ows = buf[12780:12780 + ORIENT3D_WS]
+    k = 12780 + ORIENT3D_WS
+    t1, t2, t3, s = buf[k:k + 192], buf[k + 192:k + 576], buf[k + 576:k + 960], buf[k + 960:k + 1728]
     px = (ax, bx, cx, dx, ex)
     py = (ay, by, cy, dy, ey)
     pz = (az, bz, cz, dz, ez)
-    qx = np.empty(4)
-    qy = np.empty(4)
-    qz = np.empty(4)
-    acclen = _lift3_times(o, _orient3d_exact_into(bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez, o),
-                          ax, ay, az, acc)
+    acclen = _lift3_times_ws(o, _orient3d_exact_into(bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez, o, ows),
+                             ax, ay, az, acc, t1, t2, t3, s)
     _negate(acclen, acc)
     for skip in range(1, 5):
         # the four points other than `skip`, in order
@@ -810,8 +813,8 @@ def _insphere_exact(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz, ex, ey, ez):
                 qz[k] = pz[i]
                 k += 1
         n = _orient3d_exact_into(qx[0], qy[0], qz[0], qx[1], qy[1], qz[1],
-                                 qx[2], qy[2], qz[2], qx[3], qy[3], qz[3], o)
-        m = _lift3_times(o, n, px[skip], py[skip], pz[skip], term)
+                                 qx[2], qy[2], qz[2], qx[3], qy[3], qz[3], o, ows)
+        m = _lift3_times_ws(o, n, px[skip], py[skip], pz[skip], term, t1, t2, t3, s)
         if skip % 2 == 1:
             acclen = _add_into(acc, acclen, term, m, work)
         else:
