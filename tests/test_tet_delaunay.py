@@ -81,6 +81,25 @@ def test_points_on_a_sphere_and_its_centre():
     assert len(np.unique(T)) == len(P)
 
 
+def test_work_arrays_grow_mid_insertion():
+    """The centre of 2,000 points on a sphere inserted last: its cavity is every tetrahedron, past the insertion
+    step's first cavity, border, hash and new-tetrahedron arrays (256 to 1,024 long), so the step stops with
+    _GROW, the arrays are doubled and the same point goes in again; the result is the Delaunay one."""
+    from meshcore.tet.delaunay import FACE, _tetrahedralise
+
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(2000, 3))
+    P = np.vstack([v / np.linalg.norm(v, axis=1)[:, None], [[0.0, 0.0, 0.0]]])
+    order = np.arange(len(P), dtype=np.int64)  # the centre last
+    Pk = np.vstack([P, np.zeros((1, 3))])
+    tet, adj, nt, status = _tetrahedralise(Pk, order, np.full(len(P) + 1, -1, dtype=np.int64), FACE, 0)
+    assert status == 0
+    T = tet[: 4 * nt].reshape(-1, 4)
+    T = T[(T[:, 0] >= 0) & (T < len(P)).all(axis=1)].astype(np.int64)
+    check(P, T)
+    assert (T == len(P) - 1).any(axis=1).sum() > 1024  # the centre's star: as many as the hull's triangles
+
+
 def test_far_from_the_origin_with_fine_spacing():
     P = 1e6 + 1e-3 * np.random.default_rng(3).random((400, 3))
     T = delaunay(P)
