@@ -466,7 +466,7 @@ def near_cospherical(draw):
     radius = draw(st.sampled_from([1.0, 1e-3, 37.5]))
     pts = []
     for _ in range(5):
-        v = np.array([draw(st.floats(-1, 1)) for _ in range(3)])
+        v = np.array([_no_tiny(draw(st.floats(-1, 1))) for _ in range(3)])  # (the guarantee excludes underflow)
         n = np.linalg.norm(v)
         v = v / n if n > 1e-3 else np.array([1.0, 0.0, 0.0])
         pts.append(np.asarray(centre) + radius * v)
