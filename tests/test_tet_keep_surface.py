@@ -90,8 +90,43 @@ def test_quads_planar_up_to_rounding():
     check_kept(rotated(schoenhardt(), (1.0, 2.0, 0.5)))
 
 
-def test_flat_tetrahedra_are_refused():
-    """Where no small cavity around such a sliver can be filled without it, the mesher says so in one sentence
-    rather than give a mesh with a tetrahedron flat to rounding."""
+@pytest.mark.parametrize("name", ["torus16", "torus12", "l_a", "l_b", "l_c", "l_d"])
+def test_flat_slivers_on_both_input_triangles(name):
+    """A torus's quads are isosceles trapezoids (cocircular, planar only up to rounding) and so are a rotated L's
+    squares: the Delaunay tetrahedralisation keeps slivers whose two faces are the quad's two input triangles,
+    in the material.  No fill of their vertices keeps both triangles; a point inside near the quad's other
+    diagonal, its ring the cavity, takes each out.  (These were refused before.)"""
+    from test_tet_mesher import rotated
+
+    turns = {"l_a": (3.2, 6.0, 0.9), "l_b": (5.2, 2.57, 3.45), "l_c": (0.17, 4.73, 3.38), "l_d": (1.0, 2.0, 0.5)}
+    s = torus(nu=16, nv=8) if name == "torus16" else torus(nu=12, nv=6) if name == "torus12" else rotated(
+        l_shape(), turns[name])
+    mesh, rep = check_kept(s)
+    assert rep.recovery_steiner >= 1
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.tuples(*[st.floats(0.0, 6.3)] * 3), st.tuples(*[st.floats(0.3, 2.0)] * 3),
+       st.tuples(*[st.integers(1, 3)] * 3), st.integers(0, 2 ** 32 - 1))
+def test_random_nearly_planar_quads(angles, extent, cuts, seed):
+    """Boxes whose faces are grids of squares cut into triangles, turned off the axes (each square planar only
+    up to rounding), and the same box on the axes with every coordinate moved by about 1e-15 relative."""
+    from meshcore import CellBlock, Mesh
+    from test_stuffing import box
+    from test_tet_mesher import rotated
+
+    b = box((0.0, 0.0, 0.0), extent, cuts)
+    check_kept(rotated(b, angles))
+    noise = np.random.default_rng(seed).uniform(-2e-15, 2e-15, b.points.shape)
+    check_kept(Mesh(b.points * (1.0 + noise), [CellBlock("triangle", b.cells[0].data)]))
+
+
+def test_flat_tetrahedra_are_refused(monkeypatch):
+    """The mesher's last word: a mesh that would keep a tetrahedron flat to rounding is refused in one sentence.
+    No input we know of leaves one now, so the point fill is switched off: torus(12, 6), refused before it
+    existed, must be refused again (the fills without a new point cannot take its slivers out)."""
+    import meshcore.tet.constrained as constrained
+
+    monkeypatch.setattr(constrained, "_point_fill", lambda *args: None)
     with pytest.raises(MeshError, match="planar only up to rounding"):
         delaunay_mesh(torus(nu=12, nv=6), keep_surface=True)

@@ -52,6 +52,10 @@ from .front import ETA_FLAT
 GROW_ROUNDS = 8
 SLIVER_ROUNDS = 2  # a flat tetrahedron's cavity grows at most this often (past that it is left, and reported)
 
+# a flat tetrahedron's point: its offsets off the diagonal, over the diagonals' mean length (down to the thin
+# solids whose tetrahedra are just above front.ETA_FLAT)
+EPS_OFF = (0.0, 0.4, 0.3, 0.2, 0.15, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 1e-3, 3e-4, 1e-4)
+
 _JIT = dict(cache=True, nogil=True)
 
 
@@ -344,6 +348,90 @@ def _close_piece(P, faces, new_index, points=True):
             cone[:, 3] = new_index
             return cone, x[None]
     return None, None
+
+
+# -- flat tetrahedra ---------------------------------------------------------------------------------------
+
+def _diagonals(X):
+    """The pair of opposite edges (i, j), (k, l) of a flat tetrahedron X (4, 3) whose segments cross (the
+    quadrilateral's diagonals), and the point halfway between their closest points; floating point."""
+    best, out = -np.inf, None
+    for (i, j), (k, l) in (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2))):
+        u, v, w = X[j] - X[i], X[l] - X[k], X[i] - X[k]
+        a, b, c, d, e = u @ u, u @ v, v @ v, u @ w, v @ w
+        den = a * c - b * b
+        if den <= 1e-12 * a * c:
+            continue  # parallel sides
+        s, r = (b * e - c * d) / den, (a * e - b * d) / den
+        inner = min(s, 1.0 - s, r, 1.0 - r)
+        if inner > best:
+            best, out = inner, ((i, j), (k, l), 0.5 * (X[i] + s * u + X[k] + r * v))
+    return out
+
+
+def _ring(tz, stars, a, b):
+    """The live finite tetrahedra around edge ab."""
+    around = stars.around([a])
+    return around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)]
+
+
+def _point_fill(conf, t, stars, st, edge_keys, ne):
+    """Take the flat tetrahedron t out by one new interior point x: the cavity is the ring of one of its
+    diagonals that is no input edge (or the union of both rings), which is star-shaped from every point of the
+    open diagonal, and x is a point there or moved off it along the flat tetrahedron's normal (off the
+    surface when the diagonal lies in it); of the candidates the one whose cone's smallest dihedral angle is
+    largest.  The cone is certified like every fill; a cavity with an input triangle inside it is not taken
+    (the cone would cross it).  Returns the new slots or None."""
+    from . import front as fr
+    from .aft import _mean_ratio
+    from .improve import cone_min
+
+    tz = conf.tz
+    row = tz.tet[4 * t: 4 * t + 4].copy()
+    n0 = tz.n
+    X = tz.P[row]
+    dg = _diagonals(X)
+    if dg is None:
+        return None
+    diag = [(int(row[i]), int(row[j])) for i, j in dg[:2]]
+    free = [e for e in diag if min(e) * ne + max(e) not in edge_keys]
+    if not free:
+        return None
+    rings = [_ring(tz, stars, *e) for e in free]
+    cavities = ([np.union1d(rings[0], rings[1])] if len(rings) == 2 else []) + rings
+    (i, j), (k, l) = dg[:2]
+    nrm = np.cross(X[j] - X[i], X[l] - X[k])  # the quadrilateral's normal: its diagonals' cross product
+    nrm /= max(np.linalg.norm(nrm), 1e-300)
+    h = float(np.mean([np.linalg.norm(X[i] - X[j]) for (i, j) in dg[:2]]))
+    bases = [dg[2]] + [0.5 * (tz.P[a] + tz.P[b]) for a, b in free]
+    n = np.int64(n0 + 2)
+    keys = np.unique(_unoriented(conf.T, n))
+    for cav in cavities:
+        faces, fslot = _front(tz, cav, keys, n)
+        if (fslot < 0).any():
+            continue  # an input triangle inside
+        Q = np.vstack([tz.P[:n0], np.zeros((1, 3))])
+        best, best_x = 0.0, None
+        for base in bases:
+            for eps in EPS_OFF:
+                for sgn in ((1.0,) if eps == 0.0 else (1.0, -1.0)):
+                    Q[n0] = base + sgn * eps * h * nrm
+                    q = cone_min(Q, faces, n0, best)
+                    if q > best:
+                        best, best_x = q, Q[n0].copy()
+        if best_x is None:
+            continue
+        Q[n0] = best_x
+        cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), n0)])
+        if _mean_ratio(Q, cone).min() < fr.ETA_FLAT or not _certify(Q, cone, faces, n):
+            continue
+        ids = tz.add_points(best_x[None])
+        conf._label(ids, -1, -1)
+        slots = _write(tz, cav, cone, fslot)
+        st.cavity += len(cav)
+        st.steiner += 1
+        return slots
+    return None
 
 
 # -- the recovery ------------------------------------------------------------------------------------------
@@ -672,7 +760,7 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
     slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
     flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
     none = np.zeros((0, 3), dtype=np.int64)
-    ne = tz.n + 1
+    ne = 1 << 32  # edge keys a * ne + b: room for the points fills add
     edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
     for t in flat.tolist():
         row = tz.tet[4 * t: 4 * t + 4].copy()
@@ -701,6 +789,42 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
             except MeshError:
                 pass
         else:
-            st.slivers_left += 1  # the mesher refuses the mesh if it lies in the material
+            st.slivers_left += 1  # refinement's points take most out; take_flat the rest, else the mesher refuses
     conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
     return st
+
+
+def take_flat(conf) -> int:
+    """After refinement: every tetrahedron of the material still flatter than ``front.ETA_FLAT`` (a sliver on a
+    quad planar only up to rounding that neither the sliver pass nor refinement's points took out) is taken out
+    by one interior point (``_point_fill``), then the new faces are marked and the regions flooded.  Returns how
+    many it took out (the mesher refuses a mesh that keeps one)."""
+    from .aft import _mean_ratio
+
+    tz = conf.tz
+    if conf.constrained is None:
+        conf.constrained = ConstrainedStats()
+    st = conf.constrained
+    T, live = _live(tz)
+    slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
+    flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
+    if not len(flat):
+        return 0
+    stars = _Stars(tz)
+    ne = 1 << 32
+    edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
+    done = 0
+    for t in flat.tolist():
+        row = tz.tet[4 * t: 4 * t + 4]
+        if row[0] < 0 or (row == tz.inf).any() or _mean_ratio(tz.P, row[None])[0] >= ETA_FLAT:
+            continue  # an earlier fill took it
+        slots = _point_fill(conf, t, stars, st, edge_keys, ne)
+        if slots is not None:
+            stars.update(slots)
+            done += 1
+    st.slivers += done
+    if done:
+        conf.mark()
+        conf.classify()
+        conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
+    return done

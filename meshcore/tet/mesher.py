@@ -90,6 +90,32 @@ class DelaunayReport:
         ]
 
 
+def _improved(conf, improve, progress):
+    """(P, T, regions, boundary triangles, their facets, SliverStats) of the material, after the flips and
+    smoothing of step 4 when ``improve``."""
+    T, slots, reg = conf.material()
+    tri, facet = conf.boundary(slots)
+    P = conf.tz.P[: conf.tz.n].copy()
+    if improve:
+        # the face adjacency is the tetrahedralisation's, restricted to the material
+        row = np.full(len(conf.tz.region), -1, dtype=np.int64)
+        row[slots] = np.arange(len(slots))
+        nbr = row[conf.tz.adj[4 * slots[:, None] + np.arange(4)] >> 2]
+        T, reg, sv = slivers.improve(P, T, reg, progress=progress.span(0.8, 0.98, "improvement"), nbr=nbr)
+    else:
+        q = slivers.qualities(P, T)
+        sv = slivers.SliverStats(min_dihedral_before=float(q.min()), min_dihedral_after=float(q.min()))
+    return P, T, reg, tri, facet, sv
+
+
+def _flat(P, T):
+    """How many tetrahedra are flatter than ``front.ETA_FLAT`` (mean ratio)."""
+    from .aft import _mean_ratio
+    from .front import ETA_FLAT
+
+    return int(np.count_nonzero(_mean_ratio(P, T) < ETA_FLAT)) if len(T) else 0
+
+
 def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_surface: bool = False,
                   progress=None, improve: bool = True, max_points: int = 5_000_000, gabriel: bool = False):
     """Tetrahedral mesh of the solid a closed triangle surface bounds; see the module docstring.
@@ -124,29 +150,22 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     st = refine(conf, B, size, progress=progress.span(0.3, 0.8, "refinement"), max_points=max_points,
                 gabriel=gabriel)
     times["refine"] = time.perf_counter() - t
-    T, slots, reg = conf.material()
-    tri, facet = conf.boundary(slots)
-    P = conf.tz.P[: conf.tz.n].copy()
     t = time.perf_counter()
-    if improve:
-        # the face adjacency is the tetrahedralisation's, restricted to the material
-        row = np.full(len(conf.tz.region), -1, dtype=np.int64)
-        row[slots] = np.arange(len(slots))
-        nbr = row[conf.tz.adj[4 * slots[:, None] + np.arange(4)] >> 2]
-        T, reg, sv = slivers.improve(P, T, reg, progress=progress.span(0.8, 0.98, "improvement"), nbr=nbr)
-    else:
-        q = slivers.qualities(P, T)
-        sv = slivers.SliverStats(min_dihedral_before=float(q.min()), min_dihedral_after=float(q.min()))
-    times["improve"] = time.perf_counter() - t
-    if keep_surface and len(T):
-        from .aft import _mean_ratio
-        from .front import ETA_FLAT
+    P, T, reg, tri, facet, sv = _improved(conf, improve, progress)
+    flat = _flat(P, T) if keep_surface else 0
+    if flat:
+        # slivers on quads planar only up to rounding that neither refinement nor the flips took out: one
+        # interior point each (tet.constrained.take_flat), in the tetrahedralisation, then the same again
+        from .constrained import take_flat
 
-        flat = int(np.count_nonzero(_mean_ratio(P, T) < ETA_FLAT))
-        if flat:
-            raise MeshError(f"The surface cannot be kept as it is: {flat:,} tetrahedra inside would be flat to "
-                            "rounding (quadrilaterals of the surface that are planar only up to rounding, split "
-                            "along the diagonal the tetrahedralisation lacks); mesh without keep_surface.")
+        if take_flat(conf):
+            P, T, reg, tri, facet, sv = _improved(conf, improve, progress)
+            flat = _flat(P, T)
+    times["improve"] = time.perf_counter() - t
+    if flat:
+        raise MeshError(f"The surface cannot be kept as it is: {flat:,} tetrahedra inside would be flat to "
+                        "rounding (quadrilaterals of the surface that are planar only up to rounding, split "
+                        "along the diagonal the tetrahedralisation lacks); mesh without keep_surface.")
     # compact the nodes
     used = np.zeros(len(P), dtype=np.bool_)
     used[T.ravel()] = True
