@@ -94,15 +94,15 @@ def test_quads_planar_up_to_rounding():
 def test_flat_slivers_on_both_input_triangles(name):
     """A torus's quads are isosceles trapezoids (cocircular, planar only up to rounding) and so are a rotated L's
     squares: the Delaunay tetrahedralisation keeps slivers whose two faces are the quad's two input triangles,
-    in the material.  No fill of their vertices keeps both triangles; a point inside near the quad's other
-    diagonal, its ring the cavity, takes each out.  (These were refused before.)"""
+    in the material, and most survive refinement and the flips.  Each is taken out through the quad's other
+    diagonal: that edge's removal where its ring allows one, else a point inside near it, its ring the cavity.
+    (These were refused before.)"""
     from test_tet_mesher import rotated
 
     turns = {"l_a": (3.2, 6.0, 0.9), "l_b": (5.2, 2.57, 3.45), "l_c": (0.17, 4.73, 3.38), "l_d": (1.0, 2.0, 0.5)}
     s = torus(nu=16, nv=8) if name == "torus16" else torus(nu=12, nv=6) if name == "torus12" else rotated(
         l_shape(), turns[name])
-    mesh, rep = check_kept(s)
-    assert rep.recovery_steiner >= 1
+    check_kept(s)
 
 
 @settings(max_examples=10, deadline=None)
@@ -123,10 +123,10 @@ def test_random_nearly_planar_quads(angles, extent, cuts, seed):
 
 def test_flat_tetrahedra_are_refused(monkeypatch):
     """The mesher's last word: a mesh that would keep a tetrahedron flat to rounding is refused in one sentence.
-    No input we know of leaves one now, so the point fill is switched off: torus(12, 6), refused before it
-    existed, must be refused again (the fills without a new point cannot take its slivers out)."""
+    No input we know of leaves one now, so the last pass is switched off (``take_flat``): torus(12, 6), refused
+    before that pass existed, must be refused again."""
     import meshcore.tet.constrained as constrained
 
-    monkeypatch.setattr(constrained, "_point_fill", lambda *args: None)
+    monkeypatch.setattr(constrained, "take_flat", lambda conf: 0)
     with pytest.raises(MeshError, match="planar only up to rounding"):
         delaunay_mesh(torus(nu=12, nv=6), keep_surface=True)

@@ -27,15 +27,31 @@ H. Si and K. Gärtner 2005, as in TetGen):
 6. the fill replaces the cavity in the living tetrahedralisation, its adjacency matched by face keys;
 7. slivers flat to rounding the Delaunay tetrahedralisation has in the material (on quads planar only up to
    rounding) are filled again: the ring of their edge that is no input edge without a new point (an edge
-   removal), else with their neighbours; those left are counted (the mesher refuses a mesh that keeps one).
+   removal), else with their neighbours; those left are counted;
+8. ``take_flat``, which the mesher calls only when flat tetrahedra are still in the material after refinement
+   and its flips, takes each out through its diagonal that is no input edge.  The typical one is a quad's
+   four vertices with the quad's two input triangles as two of its faces, in the material (the Delaunay
+   tetrahedralisation's flat tetrahedron on a cocircular quad whose other diagonal it took, kept by the
+   recovery): every one of its edges but that diagonal is an input edge, so taking it out means taking
+   the diagonal out, which re-tetrahedralises the material side of the quad.  First the edge removal
+   (TetGen's flipnm): the diagonal's ring refilled from its link triangulated (each triangle with both
+   ends of the diagonal, strictly on either side of it), the least flat triangulation by dynamic
+   programming; about half the rings on the tests' tori and rotated L-shapes admit one.  Else
+   one interior point: the cavity is the ring (or the union of both diagonals' rings when neither is an
+   input edge and no input triangle lies inside), star-shaped from every point of the open diagonal, whose
+   border faces are the link's triangles with either end; the point is on the diagonal or moved off it
+   along the quad's normal by a fraction of its size (``EPS_OFF``; off the surface when the diagonal lies in
+   it), the candidate whose cone has the largest smallest dihedral angle, none flatter than ETA_FLAT.  The
+   mesher refuses a mesh that still keeps one.
 
 Guarantee: each fill is certified exactly before it is written: every new tetrahedron is positive by exact
 ``orient3d``, and its outward faces are the cavity's border faces (once, facing the same way) and interior
 faces (twice, facing opposite ways); so the fill tiles the cavity (its covering number is the border's
 winding number, 1) and every input triangle inside it is a face.  No point is added on the surface; the
-interior points added are only those pieces with no tetrahedralisation of their own vertices need.  The
-result is a tetrahedralisation of the box, no longer Delaunay: refinement's protected insertion therefore
-runs in walls mode (``tet.insertion``: cavities bounded by the recovered faces and shrunk to be star-shaped).
+interior points added are only those pieces with no tetrahedralisation of their own vertices need, and one
+per flat tetrahedron ``take_flat`` cannot take out by an edge removal.  The result is a tetrahedralisation of
+the box, no longer Delaunay: refinement's protected insertion therefore runs in walls mode (``tet.insertion``:
+cavities bounded by the recovered faces and shrunk to be star-shaped).
 """
 
 from __future__ import annotations
@@ -66,8 +82,8 @@ class ConstrainedStats:
     grown: int = 0  # cavity expansions
     pieces: int = 0  # pieces closed one by one (when the whole cavity's Delaunay fill did not do)
     steiner: int = 0  # interior points added
-    slivers: int = 0  # flat tetrahedra filled again
-    slivers_left: int = 0  # flat tetrahedra no small cavity around them could be filled without
+    slivers: int = 0  # flat tetrahedra filled again (the sliver pass and take_flat)
+    slivers_left: int = 0  # flat tetrahedra the sliver pass left (refinement's points or take_flat may take them)
 
 
 # -- the cavity ------------------------------------------------------------------------------------------
@@ -375,13 +391,74 @@ def _ring(tz, stars, a, b):
     return around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)]
 
 
-def _point_fill(conf, t, stars, st, edge_keys, ne):
-    """Take the flat tetrahedron t out by one new interior point x: the cavity is the ring of one of its
-    diagonals that is no input edge (or the union of both rings), which is star-shaped from every point of the
-    open diagonal, and x is a point there or moved off it along the flat tetrahedron's normal (off the
-    surface when the diagonal lies in it); of the candidates the one whose cone's smallest dihedral angle is
-    largest.  The cone is certified like every fill; a cavity with an input triangle inside it is not taken
-    (the cone would cross it).  Returns the new slots or None."""
+def _removal(tz, ring, a, b):
+    """Tetrahedra (VTK order) tiling the ring of edge ab without it (edge removal, TetGen's flipnm): the ring's
+    link, a cycle of vertices, triangulated so that a and b lie strictly on either side of every triangle
+    (exact orient3d), each triangle with a and with b; of the triangulations the one whose flattest
+    tetrahedron is least flat (dynamic programming over the polygon), or None when that is flatter than
+    ``front.ETA_FLAT``."""
+    from . import front as fr
+    from .aft import _mean_ratio
+
+    nb = {}
+    for r in tz.tet.reshape(-1, 4)[ring].tolist():
+        u, v = [x for x in r if x != a and x != b]
+        nb.setdefault(u, []).append(v)
+        nb.setdefault(v, []).append(u)
+    if len(nb) < 3 or any(len(w) != 2 for w in nb.values()):
+        return None
+    cyc = [next(iter(nb))]
+    cyc.append(nb[cyc[0]][0])
+    while len(cyc) < len(nb):
+        w = nb[cyc[-1]]
+        cyc.append(w[1] if w[0] == cyc[-2] else w[0])
+    if cyc[0] not in nb[cyc[-1]]:
+        return None
+    P, k = tz.P, len(cyc)
+
+    def tets(i, m, j):
+        x, y, z = cyc[i], cyc[m], cyc[j]
+        sa, sb = fr._o3(P, x, y, z, a), fr._o3(P, x, y, z, b)
+        if not sa * sb < 0.0:
+            return None
+        return [[x, y, z, a] if sa < 0.0 else [y, x, z, a], [x, y, z, b] if sb < 0.0 else [y, x, z, b]]
+
+    best, pick = {}, {}
+    for span in range(2, k):
+        for i in range(k - span):
+            j = i + span
+            best[i, j] = -1.0
+            for m in range(i + 1, j):
+                q = min(best.get((i, m), np.inf), best.get((m, j), np.inf))
+                if q <= best[i, j]:
+                    continue
+                T = tets(i, m, j)
+                if T is None:
+                    continue
+                q = min(q, float(_mean_ratio(P, np.array(T)).min()))
+                if q > best[i, j]:
+                    best[i, j], pick[i, j] = q, m
+    if best[0, k - 1] < fr.ETA_FLAT:
+        return None
+    out, todo = [], [(0, k - 1)]
+    while todo:
+        i, j = todo.pop()
+        if j - i < 2:
+            continue
+        m = pick[i, j]
+        out += tets(i, m, j)
+        todo += [(i, m), (m, j)]
+    return np.array(out, dtype=np.int64)
+
+
+def _take_out(conf, t, stars, st, edge_keys, ne):
+    """Take the flat tetrahedron t out through one of its diagonals that is no input edge: by the removal of
+    that edge when one exists (``_removal``), else by one new interior point x.  With a point the cavity is
+    the ring of such a diagonal (or the union of both rings), star-shaped from every point of the open
+    diagonal, and x is a point there or moved off it along the flat tetrahedron's normal (off the surface when
+    the diagonal lies in it); of the candidates the one whose cone's smallest dihedral angle is largest.
+    Every fill is certified; a cavity with an input triangle inside it is not taken (a cone would cross it).
+    Returns the new slots or None."""
     from . import front as fr
     from .aft import _mean_ratio
     from .improve import cone_min
@@ -398,14 +475,23 @@ def _point_fill(conf, t, stars, st, edge_keys, ne):
     if not free:
         return None
     rings = [_ring(tz, stars, *e) for e in free]
+    n = np.int64(n0 + 2)
+    keys = np.unique(_unoriented(conf.T, n))
+    for e, ring in zip(free, rings):
+        newT = _removal(tz, ring, *e)
+        if newT is None:
+            continue
+        faces, fslot = _front(tz, ring, keys, n)
+        if (fslot >= 0).all() and _certify(tz.P[:n0], newT, faces, n):
+            slots = _write(tz, ring, newT, fslot)
+            st.cavity += len(ring)
+            return slots
     cavities = ([np.union1d(rings[0], rings[1])] if len(rings) == 2 else []) + rings
     (i, j), (k, l) = dg[:2]
     nrm = np.cross(X[j] - X[i], X[l] - X[k])  # the quadrilateral's normal: its diagonals' cross product
     nrm /= max(np.linalg.norm(nrm), 1e-300)
     h = float(np.mean([np.linalg.norm(X[i] - X[j]) for (i, j) in dg[:2]]))
     bases = [dg[2]] + [0.5 * (tz.P[a] + tz.P[b]) for a, b in free]
-    n = np.int64(n0 + 2)
-    keys = np.unique(_unoriented(conf.T, n))
     for cav in cavities:
         faces, fslot = _front(tz, cav, keys, n)
         if (fslot < 0).any():
@@ -797,8 +883,8 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
 def take_flat(conf) -> int:
     """After refinement: every tetrahedron of the material still flatter than ``front.ETA_FLAT`` (a sliver on a
     quad planar only up to rounding that neither the sliver pass nor refinement's points took out) is taken out
-    by one interior point (``_point_fill``), then the new faces are marked and the regions flooded.  Returns how
-    many it took out (the mesher refuses a mesh that keeps one)."""
+    by an edge removal or one interior point (``_take_out``), then the new faces are marked and the regions
+    flooded.  Returns how many it took out (the mesher refuses a mesh that keeps one)."""
     from .aft import _mean_ratio
 
     tz = conf.tz
@@ -818,7 +904,7 @@ def take_flat(conf) -> int:
         row = tz.tet[4 * t: 4 * t + 4]
         if row[0] < 0 or (row == tz.inf).any() or _mean_ratio(tz.P, row[None])[0] >= ETA_FLAT:
             continue  # an earlier fill took it
-        slots = _point_fill(conf, t, stars, st, edge_keys, ne)
+        slots = _take_out(conf, t, stars, st, edge_keys, ne)
         if slots is not None:
             stars.update(slots)
             done += 1

@@ -125,8 +125,9 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
       regular tetrahedron's of edge h), or a callable h(points (k, 3)) -> (k,);
     - ``keep_surface``: add no point on the surface (TetGen's -Y): missing input triangles are recovered by
       re-tetrahedralising the cavities around them (``tet.constrained``, interior Steiner points only where
-      a cavity needs one); a MeshError when that would leave a tetrahedron flat to rounding inside (quads
-      planar only up to rounding);
+      a cavity needs one); tetrahedra flat to rounding still inside after step 4 (slivers on quads planar
+      only up to rounding) are taken out by an edge removal or one interior point each
+      (``tet.constrained.take_flat``) and step 4 runs again; a MeshError when one stays;
     - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
     - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra);
     - ``gabriel``: also split every subsegment and subfacet a surface vertex encroaches, before refinement and
