@@ -39,10 +39,12 @@ H. Si and K. Gärtner 2005, as in TetGen):
    programming; about half the rings on the tests' tori and rotated L-shapes admit one.  Else
    one interior point: the cavity is the ring (or the union of both diagonals' rings when neither is an
    input edge and no input triangle lies inside), star-shaped from every point of the open diagonal, whose
-   border faces are the link's triangles with either end; the point is on the diagonal or moved off it
-   along the quad's normal by a fraction of its size (``EPS_OFF``; off the surface when the diagonal lies in
-   it), the candidate whose cone has the largest smallest dihedral angle, none flatter than ETA_FLAT.  The
-   mesher refuses a mesh that still keeps one.
+   border faces are the link's triangles with either end, or that with the tetrahedra behind its border
+   faces that are no input triangle; the point is on the diagonal or moved off it along the quad's normal
+   by a fraction of its size (``EPS_OFF``; off the surface when the diagonal lies in it), the candidate
+   whose cone has the largest smallest dihedral angle, then moved by a pattern search that raises it
+   (``POLISH`` rounds); the best cavity's cone, none flatter than ETA_FLAT.  The mesher refuses a mesh that
+   still keeps one.
 
 Guarantee: each fill is certified exactly before it is written: every new tetrahedron is positive by exact
 ``orient3d``, and its outward faces are the cavity's border faces (once, facing the same way) and interior
@@ -71,6 +73,9 @@ SLIVER_ROUNDS = 2  # a flat tetrahedron's cavity grows at most this often (past 
 # a flat tetrahedron's point: its offsets off the diagonal, over the diagonals' mean length (down to the thin
 # solids whose tetrahedra are just above front.ETA_FLAT)
 EPS_OFF = (0.0, 0.4, 0.3, 0.2, 0.15, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 1e-3, 3e-4, 1e-4)
+
+POLISH = 24  # rounds of the pattern search that moves that point to a larger smallest angle of its cone
+_AXES = np.vstack([np.eye(3), -np.eye(3)])
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -455,13 +460,11 @@ def _take_out(conf, t, stars, st, edge_keys, ne):
     """Take the flat tetrahedron t out through one of its diagonals that is no input edge: by the removal of
     that edge when one exists (``_removal``), else by one new interior point x.  With a point the cavity is
     the ring of such a diagonal (or the union of both rings), star-shaped from every point of the open
-    diagonal, and x is a point there or moved off it along the flat tetrahedron's normal (off the surface when
-    the diagonal lies in it); of the candidates the one whose cone's smallest dihedral angle is largest.
-    Every fill is certified; a cavity with an input triangle inside it is not taken (a cone would cross it).
-    Returns the new slots or None."""
+    diagonal, or that with one more layer, and x is placed by ``_cone_point``; the cavity and point whose
+    cone's smallest dihedral angle is largest are taken.  Every fill is certified; a cavity with an input
+    triangle inside it is not taken (a cone would cross it).  Returns the new slots or None."""
     from . import front as fr
     from .aft import _mean_ratio
-    from .improve import cone_min
 
     tz = conf.tz
     row = tz.tet[4 * t: 4 * t + 4].copy()
@@ -492,32 +495,64 @@ def _take_out(conf, t, stars, st, edge_keys, ne):
     nrm /= max(np.linalg.norm(nrm), 1e-300)
     h = float(np.mean([np.linalg.norm(X[i] - X[j]) for (i, j) in dg[:2]]))
     bases = [dg[2]] + [0.5 * (tz.P[a] + tz.P[b]) for a, b in free]
+    rows = tz.tet.reshape(-1, 4)
+    Q = np.vstack([tz.P[:n0], np.zeros((1, 3))])
+    picks = []
     for cav in cavities:
         faces, fslot = _front(tz, cav, keys, n)
         if (fslot < 0).any():
             continue  # an input triangle inside
-        Q = np.vstack([tz.P[:n0], np.zeros((1, 3))])
-        best, best_x = 0.0, None
-        for base in bases:
-            for eps in EPS_OFF:
-                for sgn in ((1.0,) if eps == 0.0 else (1.0, -1.0)):
-                    Q[n0] = base + sgn * eps * h * nrm
-                    q = cone_min(Q, faces, n0, best)
-                    if q > best:
-                        best, best_x = q, Q[n0].copy()
-        if best_x is None:
-            continue
-        Q[n0] = best_x
+        # the ring, and the ring with the tetrahedra behind its border faces that are no input triangle
+        out = tz.adj[fslot] >> 2
+        out = out[~np.isin(_unoriented(faces, n), keys) & (rows[out] != tz.inf).all(axis=1)]
+        for c in (cav, np.union1d(cav, out)):
+            F, fs = (faces, fslot) if c is cav else _front(tz, c, keys, n)
+            if (fs < 0).any():
+                continue
+            q, x = _cone_point(Q, F, n0, bases, nrm, h)
+            if x is not None:
+                picks.append((q, len(picks), c, F, fs, x))
+    for _, _, cav, faces, fslot, x in sorted(picks, key=lambda r: (-r[0], r[1])):
+        Q[n0] = x
         cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), n0)])
         if _mean_ratio(Q, cone).min() < fr.ETA_FLAT or not _certify(Q, cone, faces, n):
             continue
-        ids = tz.add_points(best_x[None])
+        ids = tz.add_points(x[None])
         conf._label(ids, -1, -1)
         slots = _write(tz, cav, cone, fslot)
         st.cavity += len(cav)
         st.steiner += 1
         return slots
     return None
+
+
+def _cone_point(Q, faces, p, bases, nrm, h):
+    """(smallest dihedral angle, position) of the best point Q[p] for the cone over ``faces``: the candidates
+    base + s eps h nrm (eps in ``EPS_OFF``, s = +-1), then a pattern search along the axes from the best one
+    (steps halved when none raises the angle); angle 0 and None when no candidate sees every face."""
+    from .improve import cone_min
+
+    best, best_x = 0.0, None
+    for base in bases:
+        for eps in EPS_OFF:
+            for sgn in ((1.0,) if eps == 0.0 else (1.0, -1.0)):
+                Q[p] = base + sgn * eps * h * nrm
+                q = cone_min(Q, faces, p, best)
+                if q > best:
+                    best, best_x = q, Q[p].copy()
+    if best_x is None:
+        return 0.0, None
+    step = 0.05 * h
+    for _ in range(POLISH):
+        moved = False
+        for d in _AXES:
+            Q[p] = best_x + step * d
+            q = cone_min(Q, faces, p, best)
+            if q > best:
+                best, best_x, moved = q, Q[p].copy(), True
+        if not moved:
+            step *= 0.5
+    return best, best_x
 
 
 # -- the recovery ------------------------------------------------------------------------------------------
