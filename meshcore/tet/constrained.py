@@ -945,6 +945,7 @@ def take_flat(conf) -> int:
             done += 1
     st.slivers += done
     if done:
+        tz.constrained = True  # no longer Delaunay (when nothing was missing, the recovery left it so)
         conf.mark()
         conf.classify()
         conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
