@@ -27,15 +27,33 @@ H. Si and K. Gärtner 2005, as in TetGen):
 6. the fill replaces the cavity in the living tetrahedralisation, its adjacency matched by face keys;
 7. slivers flat to rounding the Delaunay tetrahedralisation has in the material (on quads planar only up to
    rounding) are filled again: the ring of their edge that is no input edge without a new point (an edge
-   removal), else with their neighbours; those left are counted (the mesher refuses a mesh that keeps one).
+   removal), else with their neighbours; those left are counted;
+8. ``take_flat``, which the mesher calls only when flat tetrahedra are still in the material after refinement
+   and its flips, takes each out through its diagonal that is no input edge.  The typical one is a quad's
+   four vertices with the quad's two input triangles as two of its faces, in the material (the Delaunay
+   tetrahedralisation's flat tetrahedron on a cocircular quad whose other diagonal it took, kept by the
+   recovery): every one of its edges but that diagonal is an input edge, so taking it out means taking
+   the diagonal out, which re-tetrahedralises the material side of the quad.  First the edge removal
+   (TetGen's flipnm): the diagonal's ring refilled from its link triangulated (each triangle with both
+   ends of the diagonal, strictly on either side of it), the least flat triangulation by dynamic
+   programming; about half the rings on the tests' tori and rotated L-shapes admit one.  Else
+   one interior point: the cavity is the ring (or the union of both diagonals' rings when neither is an
+   input edge and no input triangle lies inside), star-shaped from every point of the open diagonal, whose
+   border faces are the link's triangles with either end, or that with the tetrahedra behind its border
+   faces that are no input triangle; the point is on the diagonal or moved off it along the quad's normal
+   by a fraction of its size (``EPS_OFF``; off the surface when the diagonal lies in it), the candidate
+   whose cone has the largest smallest dihedral angle, then moved by a pattern search that raises it
+   (``POLISH`` rounds); the best cavity's cone, none flatter than ETA_FLAT.  The mesher refuses a mesh that
+   still keeps one.
 
 Guarantee: each fill is certified exactly before it is written: every new tetrahedron is positive by exact
 ``orient3d``, and its outward faces are the cavity's border faces (once, facing the same way) and interior
 faces (twice, facing opposite ways); so the fill tiles the cavity (its covering number is the border's
 winding number, 1) and every input triangle inside it is a face.  No point is added on the surface; the
-interior points added are only those pieces with no tetrahedralisation of their own vertices need.  The
-result is a tetrahedralisation of the box, no longer Delaunay: refinement's protected insertion therefore
-runs in walls mode (``tet.insertion``: cavities bounded by the recovered faces and shrunk to be star-shaped).
+interior points added are only those pieces with no tetrahedralisation of their own vertices need, and one
+per flat tetrahedron ``take_flat`` cannot take out by an edge removal.  The result is a tetrahedralisation of
+the box, no longer Delaunay: refinement's protected insertion therefore runs in walls mode (``tet.insertion``:
+cavities bounded by the recovered faces and shrunk to be star-shaped).
 """
 
 from __future__ import annotations
@@ -52,6 +70,13 @@ from .front import ETA_FLAT
 GROW_ROUNDS = 8
 SLIVER_ROUNDS = 2  # a flat tetrahedron's cavity grows at most this often (past that it is left, and reported)
 
+# a flat tetrahedron's point: its offsets off the diagonal, over the diagonals' mean length (down to the thin
+# solids whose tetrahedra are just above front.ETA_FLAT)
+EPS_OFF = (0.0, 0.4, 0.3, 0.2, 0.15, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 1e-3, 3e-4, 1e-4)
+
+POLISH = 24  # rounds of the pattern search that moves that point to a larger smallest angle of its cone
+_AXES = np.vstack([np.eye(3), -np.eye(3)])
+
 _JIT = dict(cache=True, nogil=True)
 
 
@@ -62,8 +87,8 @@ class ConstrainedStats:
     grown: int = 0  # cavity expansions
     pieces: int = 0  # pieces closed one by one (when the whole cavity's Delaunay fill did not do)
     steiner: int = 0  # interior points added
-    slivers: int = 0  # flat tetrahedra filled again
-    slivers_left: int = 0  # flat tetrahedra no small cavity around them could be filled without
+    slivers: int = 0  # flat tetrahedra filled again (the sliver pass and take_flat)
+    slivers_left: int = 0  # flat tetrahedra the sliver pass left (refinement's points or take_flat may take them)
 
 
 # -- the cavity ------------------------------------------------------------------------------------------
@@ -344,6 +369,190 @@ def _close_piece(P, faces, new_index, points=True):
             cone[:, 3] = new_index
             return cone, x[None]
     return None, None
+
+
+# -- flat tetrahedra ---------------------------------------------------------------------------------------
+
+def _diagonals(X):
+    """The pair of opposite edges (i, j), (k, l) of a flat tetrahedron X (4, 3) whose segments cross (the
+    quadrilateral's diagonals), and the point halfway between their closest points; floating point."""
+    best, out = -np.inf, None
+    for (i, j), (k, l) in (((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2))):
+        u, v, w = X[j] - X[i], X[l] - X[k], X[i] - X[k]
+        a, b, c, d, e = u @ u, u @ v, v @ v, u @ w, v @ w
+        den = a * c - b * b
+        if den <= 1e-12 * a * c:
+            continue  # parallel sides
+        s, r = (b * e - c * d) / den, (a * e - b * d) / den
+        inner = min(s, 1.0 - s, r, 1.0 - r)
+        if inner > best:
+            best, out = inner, ((i, j), (k, l), 0.5 * (X[i] + s * u + X[k] + r * v))
+    return out
+
+
+def _ring(tz, stars, a, b):
+    """The live finite tetrahedra around edge ab."""
+    around = stars.around([a])
+    return around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)]
+
+
+def _removal(tz, ring, a, b):
+    """Tetrahedra (VTK order) tiling the ring of edge ab without it (edge removal, TetGen's flipnm): the ring's
+    link, a cycle of vertices, triangulated so that a and b lie strictly on either side of every triangle
+    (exact orient3d), each triangle with a and with b; of the triangulations the one whose flattest
+    tetrahedron is least flat (dynamic programming over the polygon), or None when that is flatter than
+    ``front.ETA_FLAT``."""
+    from . import front as fr
+    from .aft import _mean_ratio
+
+    nb = {}
+    for r in tz.tet.reshape(-1, 4)[ring].tolist():
+        u, v = [x for x in r if x != a and x != b]
+        nb.setdefault(u, []).append(v)
+        nb.setdefault(v, []).append(u)
+    if len(nb) < 3 or any(len(w) != 2 for w in nb.values()):
+        return None
+    cyc = [next(iter(nb))]
+    cyc.append(nb[cyc[0]][0])
+    while len(cyc) < len(nb):
+        w = nb[cyc[-1]]
+        cyc.append(w[1] if w[0] == cyc[-2] else w[0])
+    if cyc[0] not in nb[cyc[-1]]:
+        return None
+    P, k = tz.P, len(cyc)
+
+    def tets(i, m, j):
+        x, y, z = cyc[i], cyc[m], cyc[j]
+        sa, sb = fr._o3(P, x, y, z, a), fr._o3(P, x, y, z, b)
+        if not sa * sb < 0.0:
+            return None
+        return [[x, y, z, a] if sa < 0.0 else [y, x, z, a], [x, y, z, b] if sb < 0.0 else [y, x, z, b]]
+
+    best, pick = {}, {}
+    for span in range(2, k):
+        for i in range(k - span):
+            j = i + span
+            best[i, j] = -1.0
+            for m in range(i + 1, j):
+                q = min(best.get((i, m), np.inf), best.get((m, j), np.inf))
+                if q <= best[i, j]:
+                    continue
+                T = tets(i, m, j)
+                if T is None:
+                    continue
+                q = min(q, float(_mean_ratio(P, np.array(T)).min()))
+                if q > best[i, j]:
+                    best[i, j], pick[i, j] = q, m
+    if best[0, k - 1] < fr.ETA_FLAT:
+        return None
+    out, todo = [], [(0, k - 1)]
+    while todo:
+        i, j = todo.pop()
+        if j - i < 2:
+            continue
+        m = pick[i, j]
+        out += tets(i, m, j)
+        todo += [(i, m), (m, j)]
+    return np.array(out, dtype=np.int64)
+
+
+def _take_out(conf, t, stars, st, edge_keys, ne):
+    """Take the flat tetrahedron t out through one of its diagonals that is no input edge: by the removal of
+    that edge when one exists (``_removal``), else by one new interior point x.  With a point the cavity is
+    the ring of such a diagonal (or the union of both rings), star-shaped from every point of the open
+    diagonal, or that with one more layer, and x is placed by ``_cone_point``; the cavity and point whose
+    cone's smallest dihedral angle is largest are taken.  Every fill is certified; a cavity with an input
+    triangle inside it is not taken (a cone would cross it).  Returns the new slots or None."""
+    from . import front as fr
+    from .aft import _mean_ratio
+
+    tz = conf.tz
+    row = tz.tet[4 * t: 4 * t + 4].copy()
+    n0 = tz.n
+    X = tz.P[row]
+    dg = _diagonals(X)
+    if dg is None:
+        return None
+    diag = [(int(row[i]), int(row[j])) for i, j in dg[:2]]
+    free = [e for e in diag if min(e) * ne + max(e) not in edge_keys]
+    if not free:
+        return None
+    rings = [_ring(tz, stars, *e) for e in free]
+    n = np.int64(n0 + 2)
+    keys = np.unique(_unoriented(conf.T, n))
+    for e, ring in zip(free, rings):
+        newT = _removal(tz, ring, *e)
+        if newT is None:
+            continue
+        faces, fslot = _front(tz, ring, keys, n)
+        if (fslot >= 0).all() and _certify(tz.P[:n0], newT, faces, n):
+            slots = _write(tz, ring, newT, fslot)
+            st.cavity += len(ring)
+            return slots
+    cavities = ([np.union1d(rings[0], rings[1])] if len(rings) == 2 else []) + rings
+    (i, j), (k, l) = dg[:2]
+    nrm = np.cross(X[j] - X[i], X[l] - X[k])  # the quadrilateral's normal: its diagonals' cross product
+    nrm /= max(np.linalg.norm(nrm), 1e-300)
+    h = float(np.mean([np.linalg.norm(X[i] - X[j]) for (i, j) in dg[:2]]))
+    bases = [dg[2]] + [0.5 * (tz.P[a] + tz.P[b]) for a, b in free]
+    rows = tz.tet.reshape(-1, 4)
+    Q = np.vstack([tz.P[:n0], np.zeros((1, 3))])
+    picks = []
+    for cav in cavities:
+        faces, fslot = _front(tz, cav, keys, n)
+        if (fslot < 0).any():
+            continue  # an input triangle inside
+        # the ring, and the ring with the tetrahedra behind its border faces that are no input triangle
+        out = tz.adj[fslot] >> 2
+        out = out[~np.isin(_unoriented(faces, n), keys) & (rows[out] != tz.inf).all(axis=1)]
+        for c in (cav, np.union1d(cav, out)):
+            F, fs = (faces, fslot) if c is cav else _front(tz, c, keys, n)
+            if (fs < 0).any():
+                continue
+            q, x = _cone_point(Q, F, n0, bases, nrm, h)
+            if x is not None:
+                picks.append((q, len(picks), c, F, fs, x))
+    for _, _, cav, faces, fslot, x in sorted(picks, key=lambda r: (-r[0], r[1])):
+        Q[n0] = x
+        cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), n0)])
+        if _mean_ratio(Q, cone).min() < fr.ETA_FLAT or not _certify(Q, cone, faces, n):
+            continue
+        ids = tz.add_points(x[None])
+        conf._label(ids, -1, -1)
+        slots = _write(tz, cav, cone, fslot)
+        st.cavity += len(cav)
+        st.steiner += 1
+        return slots
+    return None
+
+
+def _cone_point(Q, faces, p, bases, nrm, h):
+    """(smallest dihedral angle, position) of the best point Q[p] for the cone over ``faces``: the candidates
+    base + s eps h nrm (eps in ``EPS_OFF``, s = +-1), then a pattern search along the axes from the best one
+    (steps halved when none raises the angle); angle 0 and None when no candidate sees every face."""
+    from .improve import cone_min
+
+    best, best_x = 0.0, None
+    for base in bases:
+        for eps in EPS_OFF:
+            for sgn in ((1.0,) if eps == 0.0 else (1.0, -1.0)):
+                Q[p] = base + sgn * eps * h * nrm
+                q = cone_min(Q, faces, p, best)
+                if q > best:
+                    best, best_x = q, Q[p].copy()
+    if best_x is None:
+        return 0.0, None
+    step = 0.05 * h
+    for _ in range(POLISH):
+        moved = False
+        for d in _AXES:
+            Q[p] = best_x + step * d
+            q = cone_min(Q, faces, p, best)
+            if q > best:
+                best, best_x, moved = q, Q[p].copy(), True
+        if not moved:
+            step *= 0.5
+    return best, best_x
 
 
 # -- the recovery ------------------------------------------------------------------------------------------
@@ -672,7 +881,7 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
     slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
     flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
     none = np.zeros((0, 3), dtype=np.int64)
-    ne = tz.n + 1
+    ne = 1 << 32  # edge keys a * ne + b: room for the points fills add
     edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
     for t in flat.tolist():
         row = tz.tet[4 * t: 4 * t + 4].copy()
@@ -701,6 +910,43 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
             except MeshError:
                 pass
         else:
-            st.slivers_left += 1  # the mesher refuses the mesh if it lies in the material
+            st.slivers_left += 1  # refinement's points take most out; take_flat the rest, else the mesher refuses
     conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
     return st
+
+
+def take_flat(conf) -> int:
+    """After refinement: every tetrahedron of the material still flatter than ``front.ETA_FLAT`` (a sliver on a
+    quad planar only up to rounding that neither the sliver pass nor refinement's points took out) is taken out
+    by an edge removal or one interior point (``_take_out``), then the new faces are marked and the regions
+    flooded.  Returns how many it took out (the mesher refuses a mesh that keeps one)."""
+    from .aft import _mean_ratio
+
+    tz = conf.tz
+    if conf.constrained is None:
+        conf.constrained = ConstrainedStats()
+    st = conf.constrained
+    T, live = _live(tz)
+    slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
+    flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
+    if not len(flat):
+        return 0
+    stars = _Stars(tz)
+    ne = 1 << 32
+    edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
+    done = 0
+    for t in flat.tolist():
+        row = tz.tet[4 * t: 4 * t + 4]
+        if row[0] < 0 or (row == tz.inf).any() or _mean_ratio(tz.P, row[None])[0] >= ETA_FLAT:
+            continue  # an earlier fill took it
+        slots = _take_out(conf, t, stars, st, edge_keys, ne)
+        if slots is not None:
+            stars.update(slots)
+            done += 1
+    st.slivers += done
+    if done:
+        tz.constrained = True  # no longer Delaunay (when nothing was missing, the recovery left it so)
+        conf.mark()
+        conf.classify()
+        conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
+    return done
