@@ -155,7 +155,8 @@ def _insert_run(P, order, k0, dup, placed, face, inf, tet, adj, mark, cavity, bf
 
     No array is reassigned here: numba would count references at every such assignment in the loop, two atomic
     operations each, which cost more than the predicates.  ``state`` carries (tetrahedra, free slots, last
-    tetrahedron made, cavity stamp, random state) between calls."""
+    tetrahedron made, cavity stamp, random state) between calls, and on _GROW (whether the cavity or its
+    border ran out, the cavity's and the border's size so far) after them."""
     nt, nfree, last, stamp = state[0], state[1], state[2], state[3]
     rng = np.uint64(state[4])
     hmask = hkey.shape[0] - 1
@@ -256,6 +257,7 @@ def _insert_run(P, order, k0, dup, placed, face, inf, tet, adj, mark, cavity, bf
         if (short or nb_ > newt.shape[0] or nb_ > fverts.shape[0] or nfree + nc > free.shape[0]
                 or 4 * (nt + nb_) > tet.shape[0] or 4 * nb_ > hkey.shape[0]):
             state[0], state[1], state[2], state[3], state[4] = nt, nfree, last, stamp, np.int64(rng)
+            state[5], state[6], state[7] = short, nc, nb_  # what the caller grows
             return k, _GROW
         placed[p] = True
         # -- fill: one new tetrahedron (p, a, b, c) per boundary face (a, b, c); slots of the cavity reused,
@@ -371,7 +373,7 @@ def _tetrahedralise(P, order, dup, face, seed):
     hkey = np.full(1024, -1, dtype=np.int64)
     hval = np.empty(1024, dtype=np.int64)
     hused = np.empty(1024, dtype=np.int64)
-    state = np.zeros(5, dtype=np.int64)
+    state = np.zeros(8, dtype=np.int64)
     state[0] = nt
     state[4] = np.int64(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(12345))
     k = 0
@@ -380,20 +382,30 @@ def _tetrahedralise(P, order, dup, face, seed):
                                 fverts, hkey, hval, hused, state)
         if status == _OK:
             break
-        # double every work array (a step needs at most a few of each; growth is rare)
-        tet = grow(tet, 2 * tet.shape[0])
-        adj = grow(adj, tet.shape[0])
-        mk = np.zeros(tet.shape[0] // 4, dtype=np.int64)
-        mk[: mark.shape[0]] = mark
-        mark = mk
-        cavity = grow(cavity, 2 * cavity.shape[0])
-        bface = grow(bface, 2 * bface.shape[0])
-        free = grow(free, max(2 * free.shape[0], tet.shape[0] // 4))
-        newt = grow(newt, 2 * newt.shape[0])
-        fverts = np.empty((2 * fverts.shape[0], 4), dtype=np.int64)
-        hkey = np.full(2 * hkey.shape[0], -1, dtype=np.int64)  # all -1: the hash is left empty after each step
-        hval = np.empty(hkey.shape[0], dtype=np.int64)
-        hused = np.empty(hkey.shape[0], dtype=np.int64)
+        # grow only what the step found short (a cavity of every tetrahedron, a sphere's centre, must not
+        # double the tetrahedra each time its cavity array doubles)
+        short, nc, nb_ = state[5], state[6], state[7]
+        if short:
+            cavity = grow(cavity, 2 * cavity.shape[0])
+            bface = grow(bface, 2 * bface.shape[0])
+        if nb_ > newt.shape[0] or nb_ > fverts.shape[0]:
+            newt = grow(newt, 2 * nb_)
+            fverts = np.empty((2 * nb_, 4), dtype=np.int64)
+        if state[1] + nc > free.shape[0]:
+            free = grow(free, 2 * (state[1] + nc))
+        if 4 * (state[0] + nb_) > tet.shape[0]:
+            tet = grow(tet, max(2 * tet.shape[0], 8 * (state[0] + nb_)))
+            adj = grow(adj, tet.shape[0])
+            mk = np.zeros(tet.shape[0] // 4, dtype=np.int64)
+            mk[: mark.shape[0]] = mark
+            mark = mk
+        if 4 * nb_ > hkey.shape[0]:
+            size = hkey.shape[0]
+            while size < 8 * nb_:  # a power of two (the hash masks with size - 1)
+                size *= 2
+            hkey = np.full(size, -1, dtype=np.int64)  # all -1: the hash is left empty after each step
+            hval = np.empty(size, dtype=np.int64)
+            hused = np.empty(size, dtype=np.int64)
     return tet, adj, state[0], _OK
 
 
