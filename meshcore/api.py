@@ -161,7 +161,7 @@ def enforce_angle(mesh, domain: PlanarDomain, min_angle: float, keep_boundary: b
 
 
 def volume_mesh(surface, method: str = "octree", size=None, progress=None, radius_edge=None, keep_surface=False,
-                graded=False):
+                graded=False, merge_coplanar=True):
     """Tetrahedralise the solid a closed surface mesh bounds.
 
     - ``method``: "octree" (isosurface stuffing on a body-centred cubic lattice, ``tet.stuffing``: dihedral
@@ -179,7 +179,10 @@ def volume_mesh(surface, method: str = "octree", size=None, progress=None, radiu
     - ``radius_edge`` (delaunay): circumradius over shortest edge, default 1.4 (TetGen's -q), at least 1;
     - ``keep_surface`` (delaunay): no point added on the surface (TetGen's -Y): the triangles the Delaunay
       tetrahedralisation lacks are recovered by re-tetrahedralised cavities (``tet.constrained``); refused with
-      one sentence when that would leave tetrahedra flat to rounding.
+      one sentence when that would leave tetrahedra flat to rounding;
+    - ``merge_coplanar`` (delaunay): a planar quadrilateral of two input triangles is one facet, split along
+      the diagonal the tetrahedralisation has (TetGen's coplanar facet merging); False keeps every input
+      triangle a facet of its own (TetGen's -M).
     The surface is checked first (``tet.surface.closed_surface``); an open, non-manifold, misoriented or
     self-intersecting one is a MeshError naming the first defect.  Each material region (nested shells) is
     the tetrahedra's entity and "region" cell data; boundary triangles are grouped by input entity or shell.
@@ -189,8 +192,9 @@ def volume_mesh(surface, method: str = "octree", size=None, progress=None, radiu
 
     if method not in VOLUME_METHODS:
         raise MeshError(f"Unknown volume method '{method}'; choose one of {', '.join(VOLUME_METHODS)}.")
-    if method != "delaunay" and (radius_edge is not None or keep_surface):
-        raise MeshError("The radius-edge bound and keeping the surface apply to the delaunay volume method.")
+    if method != "delaunay" and (radius_edge is not None or keep_surface or not merge_coplanar):
+        raise MeshError("The radius-edge bound, keeping the surface and coplanar merging apply to the delaunay "
+                        "volume method.")
     if method != "octree" and graded:
         raise MeshError("A graded lattice applies to the octree volume method.")
     progress = progress or Progress()
@@ -200,7 +204,8 @@ def volume_mesh(surface, method: str = "octree", size=None, progress=None, radiu
         from .tet.mesher import delaunay_mesh
 
         mesh, rep = delaunay_mesh(surface, radius_edge=1.4 if radius_edge is None else radius_edge, size=size,
-                                  keep_surface=bool(keep_surface), progress=progress.span(0.05, 0.95, method))
+                                  keep_surface=bool(keep_surface), progress=progress.span(0.05, 0.95, method),
+                                  merge_coplanar=bool(merge_coplanar))
     elif method == "aft":
         from .tet.aft import advancing_front
 

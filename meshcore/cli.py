@@ -6,7 +6,8 @@
                                       [--size H] [--keep-boundary] [--smooth] [--conforming] [--json]
                                       [--progress]
     python -m meshcore mesh IN.stl|.obj|.off|.ply -o OUT.msh|.vtu|.inp|.mesh --dim 3 [--method octree|delaunay|aft]
-                                      [--size H] [--radius-edge R] [--keep-boundary] [--json] [--progress]
+                                      [--size H] [--radius-edge R] [--keep-boundary] [--no-merge] [--json]
+                                      [--progress]
 
 Meshing shows a progress bar on a terminal; Ctrl-C cancels it (exit 130).
 
@@ -49,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="keep the input segments as given (--dim 3 --method delaunay: add no point on the surface)")
     m.add_argument("--radius-edge", type=float, default=None,
                    help="--dim 3 --method delaunay: largest circumradius / shortest edge of a tetrahedron (default 1.4)")
+    m.add_argument("--no-merge", action="store_true",
+                   help="--dim 3 --method delaunay: every input triangle is a facet of its own (by default a planar "
+                        "quadrilateral of two is one facet, split along either diagonal; TetGen's -M)")
     m.add_argument("--graded", action="store_true",
                    help="--dim 3 --method octree: a graded lattice (2:1 balanced octree), --size near the surface only")
     m.add_argument("--smooth", action="store_true", help="smooth and swap edges afterwards")
@@ -156,15 +160,16 @@ def cmd_mesh_volume(args) -> int:
         raise MeshError(f"--method {method} is a planar method; for --dim 3 choose {', '.join(api.VOLUME_METHODS)}.")
     if args.size is not None and not args.size > 0:
         raise MeshError("--size must be a positive number.")
-    if method != "delaunay" and (args.radius_edge is not None or args.keep_boundary):
-        raise MeshError("--radius-edge and --keep-boundary apply to --dim 3 --method delaunay only.")
+    if method != "delaunay" and (args.radius_edge is not None or args.keep_boundary or args.no_merge):
+        raise MeshError("--radius-edge, --keep-boundary and --no-merge apply to --dim 3 --method delaunay only.")
     if method != "octree" and args.graded:
         raise MeshError("--graded applies to --dim 3 --method octree only.")
     for flag in ("min_angle", "max_area", "conforming", "smooth"):
         if getattr(args, flag):
             raise MeshError(f"--{flag.replace('_', '-')} applies to planar meshing, not to --dim 3.")
     surface = _load(args.input)
-    options = {"radius_edge": args.radius_edge, "keep_surface": args.keep_boundary} if method == "delaunay" else {}
+    options = {"radius_edge": args.radius_edge, "keep_surface": args.keep_boundary,
+               "merge_coplanar": not args.no_merge} if method == "delaunay" else {}
     if method == "octree":
         options = {"graded": args.graded}
     mesh, report = run_with_progress(lambda progress: api.volume_mesh(surface, method, args.size, progress, **options),
@@ -191,6 +196,8 @@ def cmd_mesh(args) -> int:
         raise MeshError("--radius-edge bounds tetrahedra: add --dim 3 --method delaunay.")
     if args.graded:
         raise MeshError("--graded grades an octree of tetrahedra: add --dim 3 --method octree.")
+    if args.no_merge:
+        raise MeshError("--no-merge applies to the facets of a closed surface: add --dim 3 --method delaunay.")
     if args.method is None:
         args.method = "delaunay"
     if args.method not in api.PLANAR_METHODS:

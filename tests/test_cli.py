@@ -274,6 +274,31 @@ def test_mesh_a_closed_stl_by_delaunay_refinement(tmp_path):
     assert vol.sum() / 6.0 == pytest.approx(enclosed, rel=1e-9)
     for bad, says in ((["--method", "octree", "--radius-edge", "1.5"], "--radius-edge"),
                       (["--method", "delaunay", "--radius-edge", "0.8"], "radius-edge"),
-                      (["--method", "delaunay", "--min-angle", "30"], "--min-angle")):
+                      (["--method", "delaunay", "--min-angle", "30"], "--min-angle"),
+                      (["--method", "octree", "--no-merge"], "--no-merge")):
         r = run("mesh", src, "-o", tmp_path / "o.msh", "--dim", "3", *bad)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and says in r.stderr, r.stderr
+
+
+def test_mesh_a_closed_stl_without_coplanar_merging(tmp_path):
+    """--no-merge keeps every input triangle a facet: on a cube cut into a grid the boundary then refines the
+    input triangles (Steiner points where the tetrahedralisation takes the squares' other diagonals), while by
+    default the squares are re-split and no point goes on the surface."""
+    from test_stuffing import cube
+
+    src = tmp_path / "cube.stl"
+    c = cube(n=3)
+    meshio.write(src, meshio.Mesh(c.points, [("triangle", c.cells[0].data)]))
+    reports = {}
+    for extra in ([], ["--no-merge"]):
+        out = tmp_path / f"cube{len(extra)}.vtu"
+        r = run("mesh", src, "-o", out, "--dim", "3", "--method", "delaunay", "--json", *extra)
+        assert r.returncode == 0, r.stderr
+        reports[len(extra)] = json.loads(r.stdout)
+        back = meshio.read(out)
+        reports[len(extra)]["boundary"] = len(back.cells_dict["triangle"])
+    assert "planar quadrilaterals split" in " ".join(reports[0]["input"])
+    assert "planar quadrilaterals" not in " ".join(reports[1]["input"])
+    assert reports[0]["boundary"] == len(c.cells[0].data) < reports[1]["boundary"]
+    r = run("mesh", src, "-o", tmp_path / "o.msh", "--no-merge")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--no-merge" in r.stderr, r.stderr

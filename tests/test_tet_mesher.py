@@ -1,5 +1,6 @@
 """The Delaunay tetrahedral mesher (meshcore.tet.mesher): exact positive volumes, conformity, a boundary that is the
-input surface refined (every input triangle covered exactly by boundary triangles lying in it), the input's volume,
+input surface refined (every input facet, a triangle or a planar group of them, covered exactly by boundary
+triangles lying in it), the input's volume,
 the radius-edge bound, the Delaunay property before improvement, classification, and the error paths."""
 
 import numpy as np
@@ -122,10 +123,33 @@ def _inside_circumspheres(P, T):
     return bad
 
 
-def covers_input(mesh, surface, tol=1e-9, facing=None):
-    """Every boundary triangle lies in one input triangle, facing the same way (or the opposite where ``facing`` is
-    -1: a cavity shell given facing the material), and the boundary triangles in each input triangle sum to its
-    area."""
+def planar_groups(surface, tol=1e-9):
+    """Each input triangle's planar group: triangles joined across shared edges where they lie in one plane (up
+    to tol times the surface's size), the facets the mesher may merge."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    S, F = surface.points, surface.cells[0].data
+    scale = np.ptp(S, axis=0).max()
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(F)), 3)
+    _, inv = np.unique(e, axis=0, return_inverse=True)
+    order = np.argsort(inv.ravel(), kind="stable")
+    f, g = owner[order].reshape(-1, 2).T
+    nrm = np.cross(S[F[:, 1]] - S[F[:, 0]], S[F[:, 2]] - S[F[:, 0]])
+    unit = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+    apex = S[F[g]]  # g's three corners all lie in f's plane
+    flat = (np.abs(np.einsum("ij,ikj->ik", unit[f], apex - S[F[f, 0]][:, None])) < tol * scale).all(axis=1)
+    graph = coo_matrix((np.ones(flat.sum()), (f[flat], g[flat])), shape=(len(F), len(F)))
+    return connected_components(graph, directed=False)[1]
+
+
+def covers_input(mesh, surface, tol=1e-9, facing=None, merged=True):
+    """Every boundary triangle lies in one input facet, facing the same way (or the opposite where ``facing`` is
+    -1: a cavity shell given facing the material), and the boundary triangles in each facet sum to its area.  A
+    facet is one input triangle, or with ``merged`` a planar group of them (``planar_groups``: the mesher may
+    split a planar quadrilateral along its other diagonal): then the triangle's vertices and centroid each lie
+    in a triangle of the group."""
     P, tris = mesh.points, mesh.cells_of("triangle")
     S, F = surface.points, surface.cells[0].data
     scale = np.ptp(S, axis=0).max()
@@ -133,31 +157,47 @@ def covers_input(mesh, surface, tol=1e-9, facing=None):
     nrm = np.cross(B - A, C - A)
     area_in = 0.5 * np.linalg.norm(nrm, axis=1)
     unit = nrm / (2 * area_in)[:, None]
+    group = planar_groups(surface, tol) if merged else np.arange(len(F))
     owner = np.full(len(tris), -1)
+
+    def inside(f, X):  # barycentric coordinates of the points X (k, 3) in input triangle f
+        M = np.column_stack([B[f] - A[f], C[f] - A[f]])
+        lam, *_ = np.linalg.lstsq(M, (X - A[f]).T, rcond=None)
+        return (lam >= -tol).all(axis=0) & (lam.sum(axis=0) <= 1 + tol)
+
     for k, t in enumerate(tris):
         X = P[t]
+        X4 = np.vstack([X, X.mean(axis=0)])
         d = np.abs(np.einsum("fj,vfj->vf", unit, X[:, None, :] - A[None]))  # (3, faces) distances to planes
         ok = (d < tol * scale).all(axis=0)
         for f in np.flatnonzero(ok):
-            # barycentric coordinates of the three vertices in input triangle f
-            M = np.column_stack([B[f] - A[f], C[f] - A[f]])
-            lam, *_ = np.linalg.lstsq(M, (X - A[f]).T, rcond=None)
-            if (lam >= -tol).all() and (lam.sum(axis=0) <= 1 + tol).all():
-                owner[k] = f
+            if inside(f, X).all():
+                owner[k] = group[f]
                 break
-    assert (owner >= 0).all(), f"{np.count_nonzero(owner < 0)} boundary triangles lie in no input triangle"
+            if merged:
+                held = np.zeros(4, bool)
+                for h in np.flatnonzero(ok & (group == group[f])):
+                    held |= inside(h, X4)
+                if held.all():
+                    owner[k] = group[f]
+                    break
+    assert (owner >= 0).all(), f"{np.count_nonzero(owner < 0)} boundary triangles lie in no input facet"
+    rep = np.zeros(group.max() + 1, dtype=np.int64)
+    rep[group] = np.arange(len(F))
     n_out = np.cross(P[tris[:, 1]] - P[tris[:, 0]], P[tris[:, 2]] - P[tris[:, 0]])
     way = np.ones(len(F)) if facing is None else facing
-    assert (np.einsum("ij,ij->i", n_out, unit[owner]) * way[owner] > 0).all(), "a boundary triangle faces the wrong way"
-    area_out = np.bincount(owner, 0.5 * np.linalg.norm(n_out, axis=1), minlength=len(F))
-    assert area_out == pytest.approx(area_in, rel=1e-9, abs=1e-12 * scale ** 2)
+    assert (np.einsum("ij,ij->i", n_out, unit[rep[owner]]) * way[rep[owner]] > 0).all(), \
+        "a boundary triangle faces the wrong way"
+    area_out = np.bincount(owner, 0.5 * np.linalg.norm(n_out, axis=1), minlength=len(rep))
+    assert area_out == pytest.approx(np.bincount(group, area_in), rel=1e-9, abs=1e-12 * scale ** 2)
 
 
-def check_mesh(mesh, surface, volume=None, facing=None):
-    """Everything a correct mesh of ``surface``'s solid satisfies, whatever the shape."""
+def check_mesh(mesh, surface, volume=None, facing=None, merged=False):
+    """Everything a correct mesh of ``surface``'s solid satisfies, whatever the shape; ``merged``: the mesher may
+    merge coplanar facets (``covers_input``)."""
     P, tets, tris, vol = check_volume_mesh(mesh)
     assert vol == pytest.approx(enclosed_volume(surface) if volume is None else volume, rel=1e-9)
-    covers_input(mesh, surface, facing=facing)
+    covers_input(mesh, surface, facing=facing, merged=merged)
     # classification: boundary nodes on model faces, the others in the region
     on = np.zeros(len(P), bool)
     on[tris.ravel()] = True
@@ -179,13 +219,13 @@ def test_shapes(name):
     s = {"cube": lambda: cube(n=2), "octahedron": octahedron, "icosphere": lambda: icosphere(2),
          "torus": lambda: torus(nu=16, nv=8), "l_shape": l_shape, "thin_plate": thin_plate}[name]()
     mesh, rep = delaunay_mesh(s, improve=False)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
     # the radius-edge bound holds everywhere (no input angle is small here) and the mesh is Delaunay
     assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
     if len(mesh.points) < 1500:
         assert _inside_circumspheres(mesh.points, mesh.cells_of("tetra")) == 0
     better, rep2 = delaunay_mesh(s)
-    check_mesh(better, s)
+    check_mesh(better, s, merged=True)
     assert rep2.min_dihedral >= rep.min_dihedral
     assert qualities(better.points, better.cells_of("tetra")).min() == pytest.approx(rep2.min_dihedral)
 
@@ -193,18 +233,25 @@ def test_shapes(name):
 def test_gabriel_boundary():
     """Splitting every boundary piece a surface vertex encroaches (Shewchuk's eager rule) keeps all the properties."""
     for s in (cube(n=2), torus(nu=24, nv=12)):
-        mesh, rep = delaunay_mesh(s, gabriel=True, improve=False)
+        # without coplanar merging: a quadrilateral re-split along the other diagonal leaves input vertices with
+        # more small angles between input edges, where the eager splits stop short of the bound (93 tetrahedra
+        # above it on this torus)
+        mesh, rep = delaunay_mesh(s, gabriel=True, improve=False, merge_coplanar=False)
         check_mesh(mesh, s)
         assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
-        plain, rep0 = delaunay_mesh(s, improve=False)
+        plain, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=False)
         assert rep.surface_steiner >= rep0.surface_steiner
+    s = cube(n=2)
+    mesh, rep = delaunay_mesh(s, gabriel=True, improve=False)
+    check_mesh(mesh, s, merged=True)
+    assert rep.above_bound == 0 and check_bound(mesh, 1.4) == rep.above_bound
 
 
 def test_improvement_lifts_the_smallest_angle():
     s = icosphere(2)
     raw, r0 = delaunay_mesh(s, improve=False)
     mesh, rep = delaunay_mesh(s)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
     assert r0.min_dihedral < 5.0 and rep.min_dihedral > 15.0
     q0 = qualities(raw.points, raw.cells_of("tetra"))
     q1 = qualities(mesh.points, mesh.cells_of("tetra"))
@@ -221,7 +268,7 @@ def test_cavity_and_regions():
         mesh, rep = delaunay_mesh(s)
         facing = np.ones(len(s.cells[0]))
         facing[len(cube(0.0, 3.0, n=2).cells[0]):] = -1 if outward else 1
-        vol = check_mesh(mesh, s, volume=27.0 - 1.0, facing=facing)
+        vol = check_mesh(mesh, s, volume=27.0 - 1.0, facing=facing, merged=True)
         assert vol == pytest.approx(26.0, rel=1e-12)
         assert (mesh.cells[0].entity == 1).all()  # the material between the shells is region 1 (shell 0 + 1)
         # boundary triangles of the outer shell carry 1, of the inner 2; the inner ones face into the cavity
@@ -240,7 +287,7 @@ def test_two_solids_one_inside_the_others_cavity():
     s = Mesh(np.vstack([outer.points, core.points]),
              [CellBlock("triangle", np.vstack([outer.cells[0].data, core.cells[0].data + n]))])
     mesh, rep = delaunay_mesh(s)
-    check_mesh(mesh, s, volume=26.0 + 0.125)
+    check_mesh(mesh, s, volume=26.0 + 0.125, merged=True)
     ent = mesh.cells[0].entity
     assert set(np.unique(ent)) == {1, 3}  # shells 0 and 2 bound material, shell 1 a cavity
     assert volumes(mesh.points, mesh.cells[0].data[ent == 3]).sum() == pytest.approx(0.125, rel=1e-12)
@@ -251,7 +298,7 @@ def test_schoenhardt_needs_steiner_points():
     hull_volume = 1.5 * 3 * np.sqrt(3) / 4  # more than the polyhedron: it is not convex
     assert enclosed_volume(s) < hull_volume - 0.05
     mesh, rep = delaunay_mesh(s)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
     assert rep.surface_steiner > 0
     kept, rep = delaunay_mesh(s, keep_surface=True)  # a point inside instead (tests/test_tet_keep_surface.py)
     check_mesh(kept, s)
@@ -261,7 +308,7 @@ def test_schoenhardt_needs_steiner_points():
 def test_keep_surface_when_the_surface_is_delaunay():
     s = icosphere(2)
     mesh, rep = delaunay_mesh(s, keep_surface=True)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
     assert rep.surface_steiner == 0 and len(mesh.cells[1]) == len(s.cells[0])
 
 
@@ -269,7 +316,7 @@ def test_size_field():
     s = cube(n=1)
     for size in (0.3, lambda X: 0.2 + 0.2 * np.abs(X[:, 0])):
         mesh, rep = delaunay_mesh(s, size=size, improve=False)
-        check_mesh(mesh, s)
+        check_mesh(mesh, s, merged=True)
         T = mesh.cells_of("tetra")
         _, R, _ = tet_measures(mesh.points, T)
         G = mesh.points[T].mean(axis=1)  # the size is read at the centroid
@@ -310,7 +357,7 @@ def test_rotated_inputs(angles, name):
     base = {"cube": lambda: cube(n=1), "l_shape": l_shape, "schoenhardt": schoenhardt}[name]()
     s = rotated(base, angles)
     mesh, rep = delaunay_mesh(s, size=0.6)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
 
 
 @pytest.mark.parametrize("name", ["l_shape", "torus"])
@@ -365,3 +412,80 @@ def test_incremental_regions_equal_a_full_flood(name):
     conf._classified = False
     conf.classify()
     assert np.array_equal(region[alive], tz.region[:nt][alive])
+
+
+@pytest.mark.parametrize("name", ["cube", "torus", "l_shape"])
+def test_coplanar_facets_are_merged(name):
+    """A planar quadrilateral of two input triangles is one facet: where the Delaunay tetrahedralisation splits it
+    along the other diagonal, so does the boundary, and recovery needs fewer Steiner points (none here on the
+    cube and the L-shape).  Without merging every input triangle is covered by boundary triangles of its own."""
+    s = {"cube": lambda: cube(n=3), "torus": lambda: torus(nu=24, nv=12), "l_shape": l_shape}[name]()
+    mesh, rep = delaunay_mesh(s, improve=False)
+    check_mesh(mesh, s, merged=True)
+    plain, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=False)
+    check_mesh(plain, s)
+    assert rep.resplit > 0 and rep0.resplit == 0
+    assert rep.surface_steiner < rep0.surface_steiner
+    if name != "torus":
+        assert rep.surface_steiner == 0
+    with pytest.raises(AssertionError, match="lie in no input facet"):
+        covers_input(mesh, s, merged=False)  # some boundary triangle spans two input triangles
+    assert _inside_circumspheres(mesh.points, mesh.cells_of("tetra")) == 0
+
+
+def test_coplanar_merging_keeps_model_faces_apart():
+    """Triangles of different input entities are never one facet: with every triangle its own model face no
+    quadrilateral is re-split and each boundary triangle keeps its triangle's entity."""
+    s = cube(n=3)
+    T = s.cells[0].data
+    own = Mesh(s.points, [CellBlock("triangle", T, np.arange(1, len(T) + 1))])
+    mesh, rep = delaunay_mesh(own, improve=False)
+    assert rep.resplit == 0
+    check_mesh(mesh, own)
+    _, rep_merged = delaunay_mesh(s, improve=False)
+    assert rep_merged.resplit > 0
+
+
+@st.composite
+def staircases(draw):
+    """Unions of unit cubes over a 3 x 3 grid, column heights 1-3 non-increasing along both axes (so cubes meet
+    along faces, never along an edge alone), rotated: squares planar only up to rounding."""
+    h = np.zeros((3, 3), dtype=int)
+    for i in range(3):
+        for j in range(3):
+            top = min(h[i - 1, j] if i else 3, h[i, j - 1] if j else 3)
+            h[i, j] = draw(st.integers(0 if i or j else 1, top))
+    cells = [(i, j, k) for i in range(3) for j in range(3) for k in range(h[i, j])]
+    angles = draw(st.tuples(*[st.floats(0.0, 2 * np.pi)] * 3))
+    return rotated(voxels(cells), angles), len(cells)
+
+
+@settings(max_examples=10, deadline=None)
+@given(staircases())
+def test_random_staircases_merge_coplanar_facets(case):
+    """Random rotated staircase solids: the boundary covers each planar group of input triangles exactly, the
+    volume is the cubes', no tetrahedron is flat; before improvement the mesh is Delaunay, and merging never
+    adds surface points."""
+    s, n = case
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s, volume=float(n), merged=True)
+    raw, rep_raw = delaunay_mesh(s, improve=False)
+    covers_input(raw, s, merged=True)
+    assert _inside_circumspheres(raw.points, raw.cells_of("tetra")) == 0
+    _, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=False)
+    assert rep_raw.surface_steiner <= rep0.surface_steiner
+
+
+def test_flat_cross_sections_are_taken_out():
+    """A rotated 1 x 1 x 2 box: its Delaunay tetrahedralisation has a flat tetrahedron on the middle square (four
+    cocircular surface points, coplanar up to rounding, inside the solid) and no interior point for smoothing to
+    move; step 4 takes it out (``tet.constrained.take_flat``)."""
+    from meshcore.tet.aft import _mean_ratio
+
+    a = 0.12372881355932204
+    s = rotated(voxels([(0, 0, 0), (1, 0, 0)]), (a, 2 * a, 0.5))
+    raw, _ = delaunay_mesh(s, improve=False)
+    assert _mean_ratio(raw.points, raw.cells_of("tetra")).min() < 1e-6
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s, volume=2.0, merged=True)
+    assert rep.min_dihedral > 10.0

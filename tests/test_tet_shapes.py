@@ -55,7 +55,7 @@ def test_small_angle_solids(name):
     s = make()
     mesh, rep = delaunay_mesh(s, improve=False)
     if raw_valid:
-        check_mesh(mesh, s)
+        check_mesh(mesh, s, merged=True)
     # the splits stop: few surface points, none crowding an apex (the cascades reached 1e-9 to 1e-13 of the
     # shortest input edge; a piece split for a ratio stays above 1/16 of its triangle's shortest edge)
     assert rep.surface_steiner < most_steiner
@@ -64,7 +64,7 @@ def test_small_angle_solids(name):
     assert check_bound(mesh, 1.4) == rep.above_bound
     assert rep.above_bound < 0.03 * rep.tetrahedra
     better, rep2 = delaunay_mesh(s)
-    check_mesh(better, s)
+    check_mesh(better, s, merged=True)
     assert rep2.min_dihedral > 5.0
 
 
@@ -74,5 +74,5 @@ def test_random_star_solids(seed):
     """Any star-shaped radial graph over the once-subdivided icosphere (radii 0.6 to 1.4) meshes correctly."""
     s = _star(seed, k=1)
     mesh, rep = delaunay_mesh(s, improve=False)
-    check_mesh(mesh, s)
+    check_mesh(mesh, s, merged=True)
     assert check_bound(mesh, 1.4) == rep.above_bound

@@ -69,6 +69,7 @@ class DelaunayReport:
     moves: int
     keep_surface: bool
     recovery_steiner: int = 0  # keep_surface: interior points the constrained recovery added
+    resplit: int = 0  # planar quadrilaterals of two input triangles split along their other diagonal
     times: dict = field(default_factory=dict)
 
     @property
@@ -79,7 +80,9 @@ class DelaunayReport:
         return [
             f"Delaunay mesher: {self.tetrahedra:,} tetrahedra, {self.nodes:,} nodes, {self.boundary_triangles:,} "
             f"boundary triangles in {self.seconds:.2f} s.",
-            f"Input {self.input_vertices:,} vertices and {self.input_triangles:,} triangles; "
+            f"Input {self.input_vertices:,} vertices and {self.input_triangles:,} triangles"
+            + (f" ({self.resplit:,} planar quadrilaterals split along their other diagonal)" if self.resplit else "")
+            + "; "
             f"{self.surface_steiner:,} Steiner points on the surface, {self.interior_points:,} inside"
             + (f", {self.recovery_steiner:,} more inside for the constrained recovery." if self.keep_surface else "."),
             f"Radius-edge bound {self.radius_edge:g}: {self.above_bound:,} tetrahedra above it (next to small "
@@ -117,7 +120,8 @@ def _flat(P, T):
 
 
 def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_surface: bool = False,
-                  progress=None, improve: bool = True, max_points: int = 5_000_000, gabriel: bool = False):
+                  progress=None, improve: bool = True, max_points: int = 5_000_000, gabriel: bool = False,
+                  merge_coplanar: bool = True):
     """Tetrahedral mesh of the solid a closed triangle surface bounds; see the module docstring.
 
     - ``radius_edge``: the bound B on circumradius / shortest edge (TetGen's -q), at least 1;
@@ -139,7 +143,8 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     times = {}
     t = time.perf_counter()
     progress.update("surface check", 0.0)
-    conf = Conforming(surface_mesh, keep_surface=keep_surface, progress=progress.span(0.05, 0.3, "recovery"))
+    conf = Conforming(surface_mesh, keep_surface=keep_surface, progress=progress.span(0.05, 0.3, "recovery"),
+                      merge_coplanar=merge_coplanar)
     times["tetrahedralise"] = time.perf_counter() - t
     t = time.perf_counter()
     conf.recover()
@@ -153,20 +158,26 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     times["refine"] = time.perf_counter() - t
     t = time.perf_counter()
     P, T, reg, tri, facet, sv = _improved(conf, improve, progress)
-    flat = _flat(P, T) if keep_surface else 0
+    # tetrahedra flat to rounding that neither refinement nor the flips took out: slivers on quads planar only
+    # up to rounding (keep_surface), or of four cocircular surface points in one plane inside the solid (a box's
+    # cross-section, where no interior point lets smoothing reach them): one edge removal or one interior point
+    # each (tet.constrained.take_flat), in the tetrahedralisation, then step 4 again
+    flat = _flat(P, T) if keep_surface or improve else 0
     if flat:
-        # slivers on quads planar only up to rounding that neither refinement nor the flips took out: one
-        # interior point each (tet.constrained.take_flat), in the tetrahedralisation, then the same again
         from .constrained import take_flat
 
         if take_flat(conf):
             P, T, reg, tri, facet, sv = _improved(conf, improve, progress)
             flat = _flat(P, T)
     times["improve"] = time.perf_counter() - t
-    if flat:
+    if flat and keep_surface:
         raise MeshError(f"The surface cannot be kept as it is: {flat:,} tetrahedra inside would be flat to "
                         "rounding (quadrilaterals of the surface that are planar only up to rounding, split "
                         "along the diagonal the tetrahedralisation lacks); mesh without keep_surface.")
+    if flat:
+        raise MeshError(f"Sliver removal left {flat:,} tetrahedra flat to rounding (four surface points in one "
+                        "plane up to rounding, with no edge to remove or point to add between them); a size "
+                        "(--size) adds interior points that take them out.")
     # compact the nodes
     used = np.zeros(len(P), dtype=np.bool_)
     used[T.ravel()] = True
@@ -192,5 +203,6 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
         radius_edge=B, above_bound=st.above_bound, refine_rounds=st.rounds,
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface,
-        recovery_steiner=conf.constrained.steiner if conf.constrained is not None else 0, times=times)
+        recovery_steiner=conf.constrained.steiner if conf.constrained is not None else 0, resplit=conf.resplit,
+        times=times)
     return mesh, report

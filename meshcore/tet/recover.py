@@ -411,6 +411,88 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
     return dist <= tol * np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
 
 
+RESPLIT_PLANAR = 1e-12  # a quadrilateral is re-split when planar to this times its diagonal (a torus's: rounding)
+RESPLIT_PASSES = 8
+
+
+def _keys3(F, n):
+    F = np.sort(F, axis=1).astype(np.int64)
+    return (F[:, 0] * n + F[:, 1]) * n + F[:, 2]
+
+
+def resplit_coplanar(P, T, entity, mat_pos, tz):
+    """Coplanar facet merging: input triangles (u, v, p) and (v, u, q) of one entity that form a strictly convex
+    quadrilateral planar to ``RESPLIT_PLANAR`` are one facet, so the quadrilateral is split along the diagonal
+    the tetrahedralisation ``tz`` of the points has when it lacks the input's: (u, q, p) and (q, v, p) when
+    those two are faces and (u, v, p), (v, u, q) are not both, or when the flat tetrahedron (u, v, p, q) (a
+    cocircular quadrilateral's, planar up to rounding) lies on the material side of the input pair, where it
+    would hide both triangles.  Conforming recovery would put a Steiner point in each such quadrilateral; the
+    boundary is the same surface (each new triangle lies in the union of the two old ones), oriented the same
+    way.  Passes repeat while a quadrilateral flips (a flip makes new pairs); returns (new T, flips)."""
+    T = T.copy()
+    m = len(T)
+    rows, _ = tz.tetrahedra()
+    n = np.int64(tz.n + 1)
+    have = np.unique(np.concatenate([_keys3(rows[:, FACE[i]], n) for i in range(4)]))
+    R = np.sort(rows, axis=1).astype(np.int64)
+    have4 = np.unique(((R[:, 0] * n + R[:, 1]) * n + R[:, 2]) * n + R[:, 3])
+
+    def has(keys, table):
+        pos = np.minimum(np.searchsorted(table, keys), len(table) - 1)
+        return table[pos] == keys
+
+    flips = 0
+    for _ in range(RESPLIT_PASSES):
+        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+        key = np.sort(e, axis=1)
+        E, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.ravel()
+        owner = np.tile(np.arange(m), 3)
+        slot = np.repeat(np.arange(3), m)
+        order = np.argsort(inv, kind="stable")
+        f, g = owner[order].reshape(-1, 2).T
+        sf = slot[order].reshape(-1, 2)[:, 0]  # f's edge sf runs T[f, sf] -> T[f, sf + 1]
+        u, v = T[f, sf], T[f, (sf + 1) % 3]
+        p = T[f, (sf + 2) % 3]
+        q = T[g].sum(axis=1) - u - v
+        ok = entity[f] == entity[g]
+        a, b, c, d = P[u], P[v], P[p], P[q]
+        nrm = np.cross(b - a, c - a)
+        nn = np.linalg.norm(nrm, axis=1)
+        diag = np.linalg.norm(d - c, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ok &= np.abs(np.einsum("ij,ij->i", d - a, nrm)) <= RESPLIT_PLANAR * diag * nn
+            # strictly convex: u, v on either side of p-q and p, q on either side of u-v, by a margin
+            s1 = np.einsum("ij,ij->i", np.cross(d - c, a - c), nrm)
+            s2 = np.einsum("ij,ij->i", np.cross(d - c, b - c), nrm)
+            s3 = np.einsum("ij,ij->i", np.cross(b - a, d - a), nrm)
+            margin = 1e-9 * nn * nn
+            ok &= (s1 * s2 < 0) & (np.minimum(np.abs(s1), np.abs(s2)) > margin) & (-s3 > margin)
+        ok &= ~has(np.sort(np.column_stack([p, q]), axis=1) @ np.array([n, 1]), np.unique(E @ np.array([n, 1])))
+        if not ok.any():
+            break
+        old = has(_keys3(np.column_stack([u, v, p]), n), have) & has(_keys3(np.column_stack([u, v, q]), n), have)
+        new = has(_keys3(np.column_stack([u, q, p]), n), have) & has(_keys3(np.column_stack([q, v, p]), n), have)
+        S = np.sort(np.column_stack([u, v, p, q]), axis=1).astype(np.int64)
+        sliver = has(((S[:, 0] * n + S[:, 1]) * n + S[:, 2]) * n + S[:, 3], have4)
+        side = np.array([orient3d(*P[x], *P[y], *P[z], *P[w]) > 0.0 if s else False
+                         for x, y, z, w, s in zip(u.tolist(), v.tolist(), p.tolist(), q.tolist(), (ok & sliver).tolist())])
+        flip = ok & new & np.where(sliver, side == mat_pos[f], ~old)
+        done = 0
+        used = np.zeros(m, dtype=np.bool_)
+        for j in np.flatnonzero(flip).tolist():
+            if used[f[j]] or used[g[j]]:
+                continue
+            used[f[j]] = used[g[j]] = True
+            T[f[j]] = (u[j], q[j], p[j])
+            T[g[j]] = (q[j], v[j], p[j])
+            done += 1
+        flips += done
+        if not done:
+            break
+    return T, flips
+
+
 @njit(**_JIT)
 def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known, at_marked):
     """For each subsegment (su, sv): whether it is an edge of the mesh, and (when ``encroach``) a surface point of
@@ -621,7 +703,7 @@ class Conforming:
     docstring.  Points 0..n0-1 of ``tz`` are the surface's (used) vertices, the next eight a far box."""
 
     def __init__(self, surface_mesh: Mesh, keep_surface: bool = False, max_steiner: int | None = None,
-                 progress=None):
+                 progress=None, merge_coplanar: bool = True):
         surf = closed_surface(surface_mesh)
         if not surf.ok:
             raise MeshError(surf.message())
@@ -644,6 +726,19 @@ class Conforming:
             self.shell_of[s] = i
         ent = _entities(surface_mesh)
         self.entity = np.where(ent >= 0, ent, self.shell_of + 1).astype(np.int32)
+        # the side of each facet the material is on: orient3d(corners, d) > 0 there
+        vol = surf.volume[self.shell_of]
+        self.mat_pos = (vol > 0) == (surf.region_of_shell[self.shell_of] > 0)
+        # eight far points around the surface, so that no input triangle lies on the hull: a Steiner point a
+        # rounding off its triangle's plane then never makes a flat hull tetrahedron
+        lo, hi = self.P0.min(axis=0) - self.scale, self.P0.max(axis=0) + self.scale
+        box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        self.tz = Tetrahedralisation(np.vstack([self.P0, box]), room=4 * n0)
+        # coplanar facets: a planar quadrilateral of two input triangles is one facet, split along the diagonal
+        # the tetrahedralisation has (TetGen merges coplanar facets the same way; keep_surface keeps the input)
+        self.resplit = 0
+        if merge_coplanar and not keep_surface:
+            self.T, self.resplit = resplit_coplanar(self.P0, self.T, self.entity, self.mat_pos, self.tz)
         # edges
         e = np.concatenate([self.T[:, [0, 1]], self.T[:, [1, 2]], self.T[:, [2, 0]]])
         key = np.sort(e, axis=1)
@@ -672,11 +767,6 @@ class Conforming:
         self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
         self.steiner_surface = 0
         self.progress = progress
-        # eight far points around the surface, so that no input triangle lies on the hull: a Steiner point a
-        # rounding off its triangle's plane then never makes a flat hull tetrahedron
-        lo, hi = self.P0.min(axis=0) - self.scale, self.P0.max(axis=0) + self.scale
-        box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        self.tz = Tetrahedralisation(np.vstack([self.P0, box]), room=4 * n0)
         self.flat = np.zeros(len(self.tz.region), dtype=np.bool_)
         self.seen = np.zeros(len(self.tz.cons), dtype=np.bool_)
         self.dirty = np.ones(len(self.tz.P), dtype=np.bool_)  # points whose star changed since the last check
@@ -686,9 +776,6 @@ class Conforming:
         from ..validity import _components
         cop = _coplanar_pairs(self.P0, self.T, self.E, self.edge_tri, 1e-9)
         self.group = _components(self.edge_tri[cop, 0], self.edge_tri[cop, 1], m).astype(np.int64)
-        # the side of each facet the material is on: orient3d(corners, d) > 0 there
-        vol = surf.volume[self.shell_of]
-        self.mat_pos = (vol > 0) == (surf.region_of_shell[self.shell_of] > 0)
         nrm = np.cross(self.P0[self.T[:, 1]] - self.P0[self.T[:, 0]], self.P0[self.T[:, 2]] - self.P0[self.T[:, 0]])
         self.unit = nrm / np.linalg.norm(nrm, axis=1)[:, None] * np.where(self.mat_pos, -1.0, 1.0)[:, None]
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
