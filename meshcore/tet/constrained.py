@@ -26,8 +26,8 @@ H. Si and K. Gärtner 2005, as in TetGen):
    layer; at most ``GROW_ROUNDS`` times, then a MeshError;
 6. the fill replaces the cavity in the living tetrahedralisation, its adjacency matched by face keys;
 7. slivers flat to rounding the Delaunay tetrahedralisation has in the material (on quads planar only up to
-   rounding) are filled again: the ring of their edge that is no input edge without a new point (an edge
-   removal), else with their neighbours; those left are counted;
+   rounding) are taken out by the removal of their edge that is no input edge (``_remove_diagonal``, no new
+   point); those left are counted, for refinement's points and ``take_flat``;
 8. ``take_flat``, which the mesher calls only when flat tetrahedra are still in the material after refinement
    and its flips, takes each out through its diagonal that is no input edge.  The typical one is a quad's
    four vertices with the quad's two input triangles as two of its faces, in the material (the Delaunay
@@ -68,7 +68,6 @@ from .delaunay import FACE
 from .front import ETA_FLAT
 
 GROW_ROUNDS = 8
-SLIVER_ROUNDS = 2  # a flat tetrahedron's cavity grows at most this often (past that it is left, and reported)
 
 # a flat tetrahedron's point: its offsets off the diagonal, over the diagonals' mean length (down to the thin
 # solids whose tetrahedra are just above front.ETA_FLAT)
@@ -89,6 +88,7 @@ class ConstrainedStats:
     steiner: int = 0  # interior points added
     slivers: int = 0  # flat tetrahedra filled again (the sliver pass and take_flat)
     slivers_left: int = 0  # flat tetrahedra the sliver pass left (refinement's points or take_flat may take them)
+    flips: int = 0  # pairs of missing triangles recovered by an edge removal (``_flip_quad``), no cavity fill
 
 
 # -- the cavity ------------------------------------------------------------------------------------------
@@ -396,12 +396,13 @@ def _ring(tz, stars, a, b):
     return around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)]
 
 
-def _removal(tz, ring, a, b):
+def _removal(tz, ring, a, b, need=None):
     """Tetrahedra (VTK order) tiling the ring of edge ab without it (edge removal, TetGen's flipnm): the ring's
     link, a cycle of vertices, triangulated so that a and b lie strictly on either side of every triangle
     (exact orient3d), each triangle with a and with b; of the triangulations the one whose flattest
     tetrahedron is least flat (dynamic programming over the polygon), or None when that is flatter than
-    ``front.ETA_FLAT``."""
+    ``front.ETA_FLAT``.  ``need``: a chord (u, v) of the link the triangulation must hold (the polygon is cut
+    along it and each side triangulated so), or None when u or v is not on the link."""
     from . import front as fr
     from .aft import _mean_ratio
 
@@ -412,48 +413,94 @@ def _removal(tz, ring, a, b):
         nb.setdefault(v, []).append(u)
     if len(nb) < 3 or any(len(w) != 2 for w in nb.values()):
         return None
-    cyc = [next(iter(nb))]
+    cyc = [next(iter(nb)) if need is None else need[0]]
+    if cyc[0] not in nb:
+        return None
     cyc.append(nb[cyc[0]][0])
     while len(cyc) < len(nb):
         w = nb[cyc[-1]]
         cyc.append(w[1] if w[0] == cyc[-2] else w[0])
     if cyc[0] not in nb[cyc[-1]]:
         return None
-    P, k = tz.P, len(cyc)
+    P = tz.P
 
-    def tets(i, m, j):
-        x, y, z = cyc[i], cyc[m], cyc[j]
+    def tets(x, y, z):
         sa, sb = fr._o3(P, x, y, z, a), fr._o3(P, x, y, z, b)
         if not sa * sb < 0.0:
             return None
         return [[x, y, z, a] if sa < 0.0 else [y, x, z, a], [x, y, z, b] if sb < 0.0 else [y, x, z, b]]
 
-    best, pick = {}, {}
-    for span in range(2, k):
-        for i in range(k - span):
-            j = i + span
-            best[i, j] = -1.0
-            for m in range(i + 1, j):
-                q = min(best.get((i, m), np.inf), best.get((m, j), np.inf))
-                if q <= best[i, j]:
-                    continue
-                T = tets(i, m, j)
-                if T is None:
-                    continue
-                q = min(q, float(_mean_ratio(P, np.array(T)).min()))
-                if q > best[i, j]:
-                    best[i, j], pick[i, j] = q, m
-    if best[0, k - 1] < fr.ETA_FLAT:
+    def polygon(seq):
+        """(least flatness, tetrahedra) of the best triangulation of the polygon seq (base edge seq[0]-seq[-1])."""
+        k = len(seq)
+        if k < 3:
+            return np.inf, []
+        best, pick = {}, {}
+        for span in range(2, k):
+            for i in range(k - span):
+                j = i + span
+                best[i, j] = -1.0
+                for m in range(i + 1, j):
+                    q = min(best.get((i, m), np.inf), best.get((m, j), np.inf))
+                    if q <= best[i, j]:
+                        continue
+                    T = tets(seq[i], seq[m], seq[j])
+                    if T is None:
+                        continue
+                    q = min(q, float(_mean_ratio(P, np.array(T)).min()))
+                    if q > best[i, j]:
+                        best[i, j], pick[i, j] = q, m
+        if best[0, k - 1] < fr.ETA_FLAT:
+            return best[0, k - 1], None
+        out, todo = [], [(0, k - 1)]
+        while todo:
+            i, j = todo.pop()
+            if j - i < 2:
+                continue
+            m = pick[i, j]
+            out += tets(seq[i], seq[m], seq[j])
+            todo += [(i, m), (m, j)]
+        return best[0, k - 1], out
+
+    if need is None:
+        q, out = polygon(cyc)
+    else:
+        if need[1] not in cyc or need[1] in nb[need[0]]:
+            return None  # v is not on the link, or u-v is a side of it, no chord
+        m = cyc.index(need[1])
+        q1, out1 = polygon(cyc[: m + 1])
+        q2, out2 = polygon(cyc[m:] + cyc[:1])
+        q, out = min(q1, q2), (None if out1 is None or out2 is None else out1 + out2)
+    if out is None or q < fr.ETA_FLAT:
         return None
-    out, todo = [], [(0, k - 1)]
-    while todo:
-        i, j = todo.pop()
-        if j - i < 2:
-            continue
-        m = pick[i, j]
-        out += tets(i, m, j)
-        todo += [(i, m), (m, j)]
     return np.array(out, dtype=np.int64)
+
+
+def _remove_diagonal(conf, t, stars, st, edge_keys, ne):
+    """Take the flat tetrahedron t out by the removal of one of its diagonals that is no input edge
+    (``_removal``), certified and written.  Returns (new slots or None, the diagonals (``_diagonals``), the free
+    ones, their rings, the input triangles' keys) for ``_take_out`` to go on from."""
+    tz = conf.tz
+    row = tz.tet[4 * t: 4 * t + 4].copy()
+    n0 = tz.n
+    dg = _diagonals(tz.P[row])
+    if dg is None:
+        return None, None, [], [], None
+    diag = [(int(row[i]), int(row[j])) for i, j in dg[:2]]
+    free = [e for e in diag if min(e) * ne + max(e) not in edge_keys]
+    rings = [_ring(tz, stars, *e) for e in free]
+    n = np.int64(n0 + 2)
+    keys = np.unique(_unoriented(conf.T, n))
+    for e, ring in zip(free, rings):
+        newT = _removal(tz, ring, *e)
+        if newT is None:
+            continue
+        faces, fslot = _front(tz, ring, keys, n)
+        if (fslot >= 0).all() and _certify(tz.P[:n0], newT, faces, n):
+            slots = _write(tz, ring, newT, fslot)
+            st.cavity += len(ring)
+            return slots, dg, free, rings, keys
+    return None, dg, free, rings, keys
 
 
 def _take_out(conf, t, stars, st, edge_keys, ne):
@@ -467,28 +514,13 @@ def _take_out(conf, t, stars, st, edge_keys, ne):
     from .aft import _mean_ratio
 
     tz = conf.tz
-    row = tz.tet[4 * t: 4 * t + 4].copy()
     n0 = tz.n
+    slots, dg, free, rings, keys = _remove_diagonal(conf, t, stars, st, edge_keys, ne)
+    if slots is not None or not free:
+        return slots
+    row = tz.tet[4 * t: 4 * t + 4].copy()
     X = tz.P[row]
-    dg = _diagonals(X)
-    if dg is None:
-        return None
-    diag = [(int(row[i]), int(row[j])) for i, j in dg[:2]]
-    free = [e for e in diag if min(e) * ne + max(e) not in edge_keys]
-    if not free:
-        return None
-    rings = [_ring(tz, stars, *e) for e in free]
     n = np.int64(n0 + 2)
-    keys = np.unique(_unoriented(conf.T, n))
-    for e, ring in zip(free, rings):
-        newT = _removal(tz, ring, *e)
-        if newT is None:
-            continue
-        faces, fslot = _front(tz, ring, keys, n)
-        if (fslot >= 0).all() and _certify(tz.P[:n0], newT, faces, n):
-            slots = _write(tz, ring, newT, fslot)
-            st.cavity += len(ring)
-            return slots
     cavities = ([np.union1d(rings[0], rings[1])] if len(rings) == 2 else []) + rings
     (i, j), (k, l) = dg[:2]
     nrm = np.cross(X[j] - X[i], X[l] - X[k])  # the quadrilateral's normal: its diagonals' cross product
@@ -831,6 +863,35 @@ class _Stars:
         return np.unique(out[:k])
 
 
+def _flip_quad(conf, tris, stars, st):
+    """Two missing input triangles (a, b, c), (a, c, d) sharing edge a-c, where the tetrahedralisation has the
+    other diagonal b-d (a square's, cocircular): remove b-d by edge removal with a-c in its link's
+    triangulation (``_removal``; for a ring of four this is the 4-4 flip), certified and written.  Returns the
+    new slots, or None (then the cavity fill recovers them)."""
+    shared = np.intersect1d(tris[0], tris[1])
+    if len(shared) != 2:
+        return None
+    a, c = (int(x) for x in shared)
+    b = int(np.setdiff1d(tris[0], shared)[0])
+    d = int(np.setdiff1d(tris[1], shared)[0])
+    tz = conf.tz
+    ring = _ring(tz, stars, b, d)
+    if not len(ring):
+        return None
+    newT = _removal(tz, ring, b, d, need=(a, c))
+    if newT is None:
+        return None
+    n = np.int64(tz.n + 2)
+    faces, fslot = _front(tz, ring, np.unique(_unoriented(conf.T, n)), n)
+    have = _unoriented(newT[:, FACE].reshape(-1, 3), n)
+    if not ((fslot >= 0).all() and np.isin(_unoriented(tris, n), have).all()
+            and _certify(tz.P[: tz.n], newT, faces, n)):
+        return None
+    st.cavity += len(ring)
+    st.flips += 1
+    return _write(tz, ring, newT, fslot)
+
+
 def recover_constrained(conf, progress=None) -> ConstrainedStats:
     """Make every input triangle of ``conf`` (a ``tet.recover.Conforming``) a face of its tetrahedralisation
     with no point on the surface; see the module docstring.  Returns the counts; a MeshError when a cavity
@@ -852,6 +913,11 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
             progress.update("constrained recovery", min(0.9, done / len(miss)))
         done += len(group)
         tris = conf.T[miss[group]]
+        if len(tris) == 2:
+            slots = _flip_quad(conf, tris, stars, st)
+            if slots is not None:
+                stars.update(slots)
+                continue
         nt = int(tz.ctr[0])
         inc = np.zeros(nt, dtype=np.bool_)
         left = []
@@ -880,35 +946,21 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
     T, live = _live(tz)
     slots = np.flatnonzero(live & (tz.region[: len(T)] > 0))
     flat = slots[_mean_ratio(tz.P, T[slots]) < ETA_FLAT]
-    none = np.zeros((0, 3), dtype=np.int64)
     ne = 1 << 32  # edge keys a * ne + b: room for the points fills add
     edge_keys = set((conf.E[:, 0] * ne + conf.E[:, 1]).tolist())
     for t in flat.tolist():
         row = tz.tet[4 * t: 4 * t + 4].copy()
         if row[0] < 0 or (row == tz.inf).any() or _mean_ratio(tz.P, row[None])[0] >= ETA_FLAT:
             continue  # an earlier fill took it
-        # the tetrahedra around its edges that are no input edge (a quad's other diagonal): removing that edge
-        # is what takes the sliver out (an edge removal, done as a cavity fill)
-        ring = []
-        for i in range(4):
-            for j in range(i + 1, 4):
-                a, b = sorted((int(row[i]), int(row[j])))
-                if a * ne + b in edge_keys:
-                    continue
-                around = stars.around([a])
-                ring.append(around[(tz.tet.reshape(-1, 4)[around] == b).any(axis=1)])
-        nb = tz.adj[4 * t: 4 * t + 4] >> 2
-        near = np.unique(np.r_[t, nb[(tz.tet.reshape(-1, 4)[nb] != tz.inf).all(axis=1)]])
-        # first the edge removal without a new point (a point next to the surface, where a sliver's cavity is,
-        # makes short edges refinement cascades on), then the sliver and its neighbours with one
-        tries = ([(np.unique(np.concatenate(ring + [[t]])), False)] if ring else []) + [(near, True)]
-        for cav, points in tries:
-            try:
-                stars.update(_fill(conf, cav, none, st, rounds=SLIVER_ROUNDS, points=points))
-                st.slivers += 1
-                break
-            except MeshError:
-                pass
+        # removing the quad's other diagonal takes the sliver out: by edge removal (the ring's link triangulated,
+        # no new point); the cavity fills tried after it here (the ring, then the sliver's neighbours with a
+        # point) took 10 ms each and almost never succeeded where the removal does not (1 of 218 on the torus
+        # 32 x 16), and their points next to the surface made refinement cascade: the rest is left to
+        # refinement's points, then take_flat
+        done, _, _, _, _ = _remove_diagonal(conf, t, stars, st, edge_keys, ne)
+        if done is not None:
+            stars.update(done)
+            st.slivers += 1
         else:
             st.slivers_left += 1  # refinement's points take most out; take_flat the rest, else the mesher refuses
     conf.dirty = np.ones(len(tz.P), dtype=np.bool_)
