@@ -278,7 +278,7 @@ PLANAR_TYPES = {"MESH", "CURVE", "FONT"}
 def volume_options(op) -> dict:
     """The method-specific arguments of api.volume_mesh."""
     if op.method == "DELAUNAY":
-        return {"radius_edge": op.radius_edge, "keep_surface": op.keep_boundary}
+        return {"radius_edge": op.radius_edge, "keep_surface": op.keep_boundary, "merge_coplanar": op.merge_coplanar}
     if op.method == "OCTREE":
         return {"graded": op.graded}
     return {}

@@ -55,7 +55,8 @@ ELEMENT_TYPES = [
 ]
 # the methods each element type offers: the panel's name -> meshcore.api's
 PLANAR_METHOD = {"DELAUNAY": "delaunay", "FRONTAL": "frontal", "QUADTREE": "quadtree", "ADVANCING_FRONT": "aft"}
-# tetrahedra (api.volume_mesh); the operator passes radius_edge and keep_boundary (as keep_surface) to "delaunay"
+# tetrahedra (api.volume_mesh); the operator passes radius_edge, keep_boundary (as keep_surface) and merge_coplanar
+# to "delaunay"
 # (operators.volume_options)
 VOLUME_METHOD = {"DELAUNAY": "delaunay", "OCTREE": "octree", "ADVANCING_FRONT": "aft"}
 TRI_METHODS = tuple(PLANAR_METHOD)
@@ -94,6 +95,12 @@ class GenerateSettings:
         description="Octree tetrahedra: the size near the surface only, cubes growing coarser inside (2:1 balanced octree)",
         default=False,
     )
+    merge_coplanar: BoolProperty(
+        name="Merge Coplanar",
+        description="Delaunay tetrahedra: a flat quad of two surface triangles is one face, split along either "
+                    "diagonal, which saves points on the surface (TetGen's default); off keeps every triangle",
+        default=True,
+    )
     radius_edge: FloatProperty(
         name="Radius-Edge Ratio",
         description="Largest circumradius over shortest edge of a tetrahedron (Delaunay refinement of tetrahedra)",
@@ -105,7 +112,11 @@ class GenerateSettings:
 
 # the settings each element type uses (the panel draws these; method and element type always)
 TRI_SETTINGS = ("size", "min_angle", "max_area", "keep_boundary", "smooth")
-TET_SETTINGS = {"OCTREE": ("size", "graded"), "DELAUNAY": ("size", "radius_edge", "keep_boundary"), "ADVANCING_FRONT": ("size",)}
+TET_SETTINGS = {
+    "OCTREE": ("size", "graded"),
+    "DELAUNAY": ("size", "radius_edge", "keep_boundary", "merge_coplanar"),
+    "ADVANCING_FRONT": ("size",),
+}
 
 
 def generate_fields(settings) -> tuple:

@@ -435,11 +435,12 @@ def test_the_panel_shows_tet_settings_view_controls_and_export(volume_cube, auto
     assert settings.method == "DELAUNAY"  # picking tetrahedra picks a method that makes them
     settings.method = "OCTREE"
     props, ops = drawn(automesh)
-    assert {"element_type", "method", "size", "graded"} <= set(props) and not {"min_angle", "radius_edge"} & set(props)
+    assert {"element_type", "method", "size", "graded"} <= set(props)
+    assert not {"min_angle", "radius_edge", "merge_coplanar"} & set(props)
     assert {"automesh.generate", "automesh.export"} <= set(ops)
     assert "mode" in props and "metric" in props and "offset" not in props
     settings.method = "DELAUNAY"  # makes tetrahedra too, bounded by the radius-edge ratio
-    assert {"radius_edge", "keep_boundary"} <= set(drawn(automesh)[0])
+    assert {"radius_edge", "keep_boundary", "merge_coplanar"} <= set(drawn(automesh)[0])
     assert not {"min_angle", "graded"} & set(drawn(automesh)[0])
     _, new = volume_cube
     new.automesh_volume.mode = "CUT"
@@ -515,3 +516,27 @@ def test_a_closed_cube_becomes_delaunay_tetrahedra_that_keep_its_surface(scene, 
     tag = next(b.entity for b in mesh.cells if b.type == "triangle")
     lid = np.isclose(P[B].mean(axis=1)[:, 2], 1.0)
     assert len(np.unique(tag[lid])) == 1 and not set(tag[lid]) & set(tag[~lid])
+
+
+def test_delaunay_tetrahedra_merge_coplanar_faces_unless_told_not_to(scene, automesh):
+    """Merge Coplanar (on by default) lets a flat quad's two triangles follow either diagonal: on a subdivided
+    cube no point goes on its surface, so its boundary has as many triangles as the cube's faces make; off, the
+    recovery adds points where the tetrahedralisation took the other diagonals. Both fill the cube exactly."""
+    bpy.ops.object.select_all(action="SELECT")
+    bpy.ops.object.delete()
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.subdivide(number_cuts=2)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    quads = len(cube.data.polygons)
+    counts = {}
+    for merge in (True, False):
+        select_only(cube)
+        assert bpy.ops.automesh.generate(element_type="TET", method="DELAUNAY", size=0,
+                                         merge_coplanar=merge) == {"FINISHED"}
+        mesh = tets_of(automesh, bpy.context.active_object, world=False)
+        P, T = mesh.points, mesh.cells_of("tetra")
+        assert volumes(P, T).sum() == pytest.approx(8.0, rel=1e-9) and (volumes(P, T) > 0).all()
+        counts[merge] = len(mesh.cells_of("triangle"))
+    assert counts[True] == 2 * quads < counts[False]
