@@ -415,6 +415,17 @@ RESPLIT_PLANAR = 1e-12  # a quadrilateral is re-split when planar to this times 
 RESPLIT_PASSES = 8
 
 
+@njit(**_JIT)
+def _orient_rows(P, R):
+    """orient3d of each row's four points (exact)."""
+    out = np.empty(R.shape[0])
+    for k in range(R.shape[0]):
+        a, b, c, d = R[k, 0], R[k, 1], R[k, 2], R[k, 3]
+        out[k] = orient3d(P[a, 0], P[a, 1], P[a, 2], P[b, 0], P[b, 1], P[b, 2], P[c, 0], P[c, 1], P[c, 2],
+                          P[d, 0], P[d, 1], P[d, 2])
+    return out
+
+
 def _keys3(F, n):
     F = np.sort(F, axis=1).astype(np.int64)
     return (F[:, 0] * n + F[:, 1]) * n + F[:, 2]
@@ -443,10 +454,9 @@ def resplit_coplanar(P, T, entity, mat_pos, tz):
 
     flips = 0
     for _ in range(RESPLIT_PASSES):
-        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
-        key = np.sort(e, axis=1)
-        E, inv = np.unique(key, axis=0, return_inverse=True)
-        inv = inv.ravel()
+        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]).astype(np.int64)
+        ek = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+        edge_keys, inv = np.unique(ek, return_inverse=True)
         owner = np.tile(np.arange(m), 3)
         slot = np.repeat(np.arange(3), m)
         order = np.argsort(inv, kind="stable")
@@ -468,16 +478,17 @@ def resplit_coplanar(P, T, entity, mat_pos, tz):
             s3 = np.einsum("ij,ij->i", np.cross(b - a, d - a), nrm)
             margin = 1e-9 * nn * nn
             ok &= (s1 * s2 < 0) & (np.minimum(np.abs(s1), np.abs(s2)) > margin) & (-s3 > margin)
-        ok &= ~has(np.sort(np.column_stack([p, q]), axis=1) @ np.array([n, 1]), np.unique(E @ np.array([n, 1])))
-        if not ok.any():
+        ok &= ~has(np.minimum(p, q) * n + np.maximum(p, q), edge_keys)
+        cand = np.flatnonzero(ok)
+        if not len(cand):
             break
+        f, g, u, v, p, q = f[cand], g[cand], u[cand], v[cand], p[cand], q[cand]
         old = has(_keys3(np.column_stack([u, v, p]), n), have) & has(_keys3(np.column_stack([u, v, q]), n), have)
         new = has(_keys3(np.column_stack([u, q, p]), n), have) & has(_keys3(np.column_stack([q, v, p]), n), have)
         S = np.sort(np.column_stack([u, v, p, q]), axis=1).astype(np.int64)
         sliver = has(((S[:, 0] * n + S[:, 1]) * n + S[:, 2]) * n + S[:, 3], have4)
-        side = np.array([orient3d(*P[x], *P[y], *P[z], *P[w]) > 0.0 if s else False
-                         for x, y, z, w, s in zip(u.tolist(), v.tolist(), p.tolist(), q.tolist(), (ok & sliver).tolist())])
-        flip = ok & new & np.where(sliver, side == mat_pos[f], ~old)
+        side = _orient_rows(P, np.column_stack([u, v, p, q])) > 0.0
+        flip = new & np.where(sliver, side == mat_pos[f], ~old)
         done = 0
         used = np.zeros(m, dtype=np.bool_)
         for j in np.flatnonzero(flip).tolist():
