@@ -489,3 +489,79 @@ def test_flat_cross_sections_are_taken_out():
     mesh, rep = delaunay_mesh(s)
     check_mesh(mesh, s, volume=2.0, merged=True)
     assert rep.min_dihedral > 10.0
+
+
+def test_planar_facets_are_convex_coplanar_groups_of_one_entity():
+    """``tet.recover.planar_facets``: a grid cube's faces are six facets; on the L-shaped solid every facet is
+    coplanar and convex (its triangles' areas sum to its corners' convex hull's), and every triangle left alone
+    belongs to a planar group that is not convex (a triangle of an L's points could lie outside it); triangles
+    of different entities never share a facet; without merging each triangle is one."""
+    from scipy.spatial import ConvexHull
+
+    from meshcore.tet.recover import Conforming
+
+    conf = Conforming(cube(n=3))
+    assert conf.nf == 6 and (np.bincount(conf.fid) == 18).all()
+    s = l_shape()
+    L = Conforming(s)
+    P, T = L.P0, L.T
+    groups = planar_groups(Mesh(P, [CellBlock("triangle", T)]))
+
+    def hull_and_area(tris):
+        X = P[np.unique(T[tris])]
+        u, v = X[1] - X[0], None
+        n = np.cross(P[T[tris[0], 1]] - P[T[tris[0], 0]], P[T[tris[0], 2]] - P[T[tris[0], 0]])
+        u = u / np.linalg.norm(u)
+        v = np.cross(n / np.linalg.norm(n), u)
+        hull = ConvexHull(np.column_stack([(X - X[0]) @ u, (X - X[0]) @ v])).volume
+        area = 0.5 * np.linalg.norm(np.cross(P[T[tris, 1]] - P[T[tris, 0]], P[T[tris, 2]] - P[T[tris, 0]]), axis=1).sum()
+        return hull, area
+
+    merged = 0
+    for f in range(L.nf):
+        tris = np.flatnonzero(L.fid == f)
+        assert len(np.unique(groups[tris])) == 1
+        if len(tris) > 1:
+            merged += 1
+            hull, area = hull_and_area(tris)
+            assert hull == pytest.approx(area, rel=1e-9)
+        elif (groups == groups[tris[0]]).sum() > 1:
+            hull, area = hull_and_area(np.flatnonzero(groups == groups[tris[0]]))
+            assert hull > area * (1 + 1e-6)  # its planar group is not convex
+    assert merged > 0
+    T0 = cube(n=3).cells[0].data
+    own = Conforming(Mesh(cube(n=3).points, [CellBlock("triangle", T0, np.arange(1, len(T0) + 1))]))
+    assert own.nf == len(T0)
+    assert Conforming(cube(n=3), merge_coplanar=False).nf == len(T0)
+
+
+def ngon_cylinder(k=16, layers=2, radius=0.5, height=1.0):
+    """A cylinder as Blender makes one: k-gon caps triangulated as fans from one rim vertex (skinny triangles,
+    cocircular points), rectangles around cut along a diagonal."""
+    th = 2 * np.pi * np.arange(k) / k
+    P = np.vstack([np.column_stack([radius * np.cos(th), radius * np.sin(th), np.full(k, height * i / layers)])
+                   for i in range(layers + 1)])
+    T = []
+    for i in range(layers):
+        for j in range(k):
+            a, b = i * k + j, i * k + (j + 1) % k
+            T += [[a, b, b + k], [a, b + k, a + k]]
+    for j in range(1, k - 1):
+        T += [[0, j + 1, j], [layers * k, layers * k + j, layers * k + j + 1]]
+    return Mesh(P, [CellBlock("triangle", np.array(T))])
+
+
+def test_a_cylinder_of_skinny_facets_needs_few_steiner_points():
+    """The caps and the side's rectangles are facets: recovery and refinement split them as wholes (their own
+    circumcentres), not their skinny triangles' diagonals, which cascaded to about 2,000 surface points and
+    12,000 tetrahedra without merging (TetGen: 270 tetrahedra)."""
+    s = ngon_cylinder()
+    assert enclosed_volume(s) > 0
+    mesh, rep = delaunay_mesh(s)
+    check_mesh(mesh, s, merged=True)
+    assert rep.surface_steiner < 150 and rep.tetrahedra < 1000 and rep.min_dihedral > 10.0
+    # before improvement: Delaunay (its cospherical caps leave a flat tetrahedron there, which step 4 takes out)
+    raw, rep_raw = delaunay_mesh(s, improve=False)
+    covers_input(raw, s, merged=True)
+    assert volumes(raw.points, raw.cells_of("tetra")).sum() == pytest.approx(enclosed_volume(s), rel=1e-9)
+    assert _inside_circumspheres(raw.points, raw.cells_of("tetra")) == 0

@@ -87,17 +87,6 @@ VISITING = -10  # a tetrahedron on the stack of ``_flood_unknown``
 
 
 @njit(inline="always", **_JIT)
-def _belongs(x, f, kind, ident, T, tri_e):
-    k = kind[x]
-    if k == 0:
-        return T[f, 0] == x or T[f, 1] == x or T[f, 2] == x
-    if k == 1:
-        e = ident[x]
-        return tri_e[f, 0] == e or tri_e[f, 1] == e or tri_e[f, 2] == e
-    return k == 2 and ident[x] == f
-
-
-@njit(inline="always", **_JIT)
 def _on_edge(x, e, kind, ident, E):
     k = kind[x]
     if k == 0:
@@ -106,10 +95,18 @@ def _on_edge(x, e, kind, ident, E):
 
 
 @njit(inline="always", **_JIT)
-def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
-    """The input triangle that face (u, v, w) lies in, by the labels of its vertices, or -1."""
+def _facet_of(u, v, w, kind, ident, fid, edge_tri, E, vt_start, vt_items):
+    """The facet that face (u, v, w) lies in, by the labels of its vertices, or -1: every vertex is a corner of
+    one of the facet's triangles, on one of their edges or inside one, and not all three lie on one input edge
+    (a facet is convex, so such a face lies in it)."""
     if kind[u] < 0 or kind[v] < 0 or kind[w] < 0:
         return -1
+    # three points on one input edge: a flat face
+    for x in (u, v, w):
+        if kind[x] == 1:
+            e = ident[x]
+            if _on_edge(u, e, kind, ident, E) and _on_edge(v, e, kind, ident, E) and _on_edge(w, e, kind, ident, E):
+                return -1
     # candidates from the most specific label: a point inside a facet names one triangle, one on an edge two,
     # an input vertex all of its own
     if kind[v] > kind[u] and kind[v] >= kind[w]:
@@ -130,17 +127,10 @@ def _facet_of(u, v, w, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items):
             f = edge_tri[ident[u], j]
         else:
             f = vt_items[j]
-        if not (_belongs(v, f, kind, ident, T, tri_e) and _belongs(w, f, kind, ident, T, tri_e)):
-            continue
-        if k == 2:  # a point inside the facet is on none of its edges
-            return f
-        flat = False
-        for s in range(3):
-            e = tri_e[f, s]
-            if _on_edge(u, e, kind, ident, E) and _on_edge(v, e, kind, ident, E) and _on_edge(w, e, kind, ident, E):
-                flat = True
-        if not flat:
-            return f
+        g = fid[f]
+        if (_in_group(v, g, kind, ident, fid, edge_tri, vt_start, vt_items)
+                and _in_group(w, g, kind, ident, fid, edge_tri, vt_start, vt_items)):
+            return g
     return -1
 
 
@@ -197,7 +187,7 @@ def _side(P, T, f, d):
 
 
 @njit(**_JIT)
-def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items, group, mat_pos,
+def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, fid, edge_tri, E, vt_start, vt_items, group, mat_pos,
           face, flat, seen, dirty, at):
     """For each fresh tetrahedron t (made since the last call; the flag is cleared): cons[4t + i] = the facet of
     each face (or -1), flat[t] for a flat tetrahedron, seen[4t + i] when face i lies in a facet and t is a
@@ -244,7 +234,7 @@ def _mark(P, tet, adj, cons, fresh, nt, inf, kind, ident, T, tri_e, edge_tri, E,
             if not fresh[o >> 2]:
                 f = cons[o]
             else:
-                f = _facet_of(a, b, c, kind, ident, T, tri_e, edge_tri, E, vt_start, vt_items)
+                f = _facet_of(a, b, c, kind, ident, fid, edge_tri, E, vt_start, vt_items)
             cons[4 * t + i] = f
             if f < 0 or ghost or flat[t]:
                 continue
@@ -505,6 +495,81 @@ def resplit_coplanar(P, T, entity, mat_pos, tz):
 
 
 @njit(**_JIT)
+def _convex_groups(P, T, tri_e, border, order, gstart):
+    """For each group of triangles (``order[gstart[g]:gstart[g + 1]]``, coplanar): whether every corner of the
+    group lies on the inner side of, or on, the line of each border edge (as its triangle runs it), to 1e-9 of
+    the group's extent (floating point)."""
+    ng = gstart.shape[0] - 1
+    out = np.ones(ng, dtype=np.bool_)
+    for g in range(ng):
+        lo, hi = gstart[g], gstart[g + 1]
+        if hi - lo < 2:
+            continue
+        t0 = order[lo]
+        a, b, c = T[t0, 0], T[t0, 1], T[t0, 2]
+        nx = (P[b, 1] - P[a, 1]) * (P[c, 2] - P[a, 2]) - (P[b, 2] - P[a, 2]) * (P[c, 1] - P[a, 1])
+        ny = (P[b, 2] - P[a, 2]) * (P[c, 0] - P[a, 0]) - (P[b, 0] - P[a, 0]) * (P[c, 2] - P[a, 2])
+        nz = (P[b, 0] - P[a, 0]) * (P[c, 1] - P[a, 1]) - (P[b, 1] - P[a, 1]) * (P[c, 0] - P[a, 0])
+        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+        ext = 0.0
+        for q in range(lo, hi):
+            for j in range(3):
+                x = T[order[q], j]
+                for k in range(3):
+                    ext = max(ext, abs(P[x, k] - P[a, k]))
+        for q in range(lo, hi):
+            t = order[q]
+            for j in range(3):
+                if not border[tri_e[t, j]]:
+                    continue
+                u, v = T[t, j], T[t, (j + 1) % 3]
+                ex, ey, ez = P[v, 0] - P[u, 0], P[v, 1] - P[u, 1], P[v, 2] - P[u, 2]
+                el = np.sqrt(ex * ex + ey * ey + ez * ez)
+                for r in range(lo, hi):
+                    for i in range(3):
+                        x = T[order[r], i]
+                        dx, dy, dz = P[x, 0] - P[u, 0], P[x, 1] - P[u, 1], P[x, 2] - P[u, 2]
+                        # (e x d) . n / (|e| |n|): the signed distance of x from the edge's line, inside positive
+                        side = ((ey * dz - ez * dy) * nx + (ez * dx - ex * dz) * ny + (ex * dy - ey * dx) * nz)
+                        if side < -1e-9 * ext * el * nn:
+                            out[g] = False
+    return out
+
+
+def planar_facets(P, T, E, edge_tri, tri_e, entity, merge):
+    """Each input triangle's facet: with ``merge``, the triangles joined across edges where the two lie in one
+    plane (each one's far corner within ``RESPLIT_PLANAR`` of the edge's length from the other's plane) and
+    share the entity, when that group is convex (every corner of it on the inner side of, or on, the line of
+    each border edge, to 1e-9 of the group's size: then any triangle of the group's points lies in it); else
+    and without ``merge`` the triangle alone.  Returns facet ids numbered 0.. in triangle order."""
+    m = len(T)
+    if not merge:
+        return np.arange(m, dtype=np.int64)
+    from ..validity import _components
+
+    f, g = edge_tri[:, 0], edge_tri[:, 1]
+    apex = T[g].sum(axis=1) - E.sum(axis=1)
+    a, b, c = P[T[f, 0]], P[T[f, 1]], P[T[f, 2]]
+    nrm = np.cross(b - a, c - a)
+    nn = np.linalg.norm(nrm, axis=1)
+    elen = np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        flat = np.abs(np.einsum("ij,ij->i", P[apex] - a, nrm)) <= RESPLIT_PLANAR * elen * nn
+    join = flat & (entity[f] == entity[g])
+    comp = _components(f[join], g[join], m).astype(np.int64)
+    fid = comp.copy()
+    border = comp[f] != comp[g]
+    order = np.argsort(comp, kind="stable")
+    gstart = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=m))]).astype(np.int64)
+    convex = _convex_groups(P, T, tri_e, border, order, gstart)
+    fid[~convex[comp]] = -1
+    alone = fid < 0
+    fid[alone] = m + np.flatnonzero(alone)  # each triangle of a non-convex group on its own
+    _, fid = np.unique(fid, return_inverse=True)
+    return fid.ravel().astype(np.int64)
+
+
+@njit(**_JIT)
 def _segments(P, tet, adj, nt, inf, su, sv, kind, face, region, encroach, dirty, known, at_marked):
     """For each subsegment (su, sv): whether it is an edge of the mesh, and (when ``encroach``) a surface point of
     a material tetrahedron at that edge strictly inside its diametral ball, or -1 (walking the tetrahedra around
@@ -598,67 +663,86 @@ def _thin(X, r, fraction):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _split_rule(P, P0, T, tri_e, order, start, su, sv, facets, cc, A):
+def _split_rule(P, P0, T, tri_e, feature, ft_start, ft_items, order, start, su, sv, facets, cc, A):
     """Shewchuk's rule for the circumcentres cc of triangles lying in ``facets``: each one that lies in the
-    diametral ball of subsegments of its facet names them (``segs``, ``seg_of`` its triangle); else one strictly
-    inside its facet (barycentric coordinates above 1e-9) goes in (``inner``, with the triangle's circumradius);
-    else the subsegment whose ball it is nearest to (smallest d^2 - r^2) is named.  Subsegments of edge e are
-    ``order[start[e]:start[e + 1]]``."""
+    diametral ball of subsegments of its facet's border names them (``segs``); else one strictly inside its
+    facet goes in (``inner``, with the triangle's circumradius and the input triangle of the facet holding it:
+    barycentric coordinates above 1e-9 towards the facet's border edges, at least -1e-12 towards its inner
+    ones); else the border subsegment whose ball it is nearest to (smallest d^2 - r^2) is named.  Subsegments
+    of edge e are ``order[start[e]:start[e + 1]]``; the triangles of facet g ``ft_items[ft_start[g]:ft_start[g +
+    1]]``."""
     k = facets.shape[0]
     inner = np.zeros(k, dtype=np.bool_)
+    holder = np.full(k, -1, dtype=np.int64)
     rad = np.zeros(k)
     segs = np.empty(16 * k + 16, dtype=np.int64)
     ns = 0
     for j in range(k):
-        f = facets[j]
+        g = facets[j]
         x, y, z = cc[j, 0], cc[j, 1], cc[j, 2]
         hit = False
         best, best_v = -1, np.inf
-        for s3 in range(3):
-            e = tri_e[f, s3]
-            for q in range(start[e], start[e + 1]):
-                g = order[q]
-                u, v = su[g], sv[g]
-                r2 = 0.25 * ((P[v, 0] - P[u, 0]) ** 2 + (P[v, 1] - P[u, 1]) ** 2 + (P[v, 2] - P[u, 2]) ** 2)
-                d2 = ((x - 0.5 * (P[u, 0] + P[v, 0])) ** 2 + (y - 0.5 * (P[u, 1] + P[v, 1])) ** 2
-                      + (z - 0.5 * (P[u, 2] + P[v, 2])) ** 2)
-                if d2 < r2:
-                    if ns >= segs.shape[0]:
-                        s2 = np.empty(2 * segs.shape[0], dtype=np.int64)
-                        s2[:ns] = segs[:ns]
-                        segs = s2
-                    segs[ns] = g
-                    ns += 1
-                    hit = True
-                val = d2 - r2
-                if best < 0 or (best_v == best_v and (val != val or val < best_v)):
-                    best, best_v = g, val  # the first smallest, or the first NaN (as argmin)
+        for it in range(ft_start[g], ft_start[g + 1]):
+            f = ft_items[it]
+            for s3 in range(3):
+                e = tri_e[f, s3]
+                if not feature[e]:
+                    continue
+                for q in range(start[e], start[e + 1]):
+                    sg = order[q]
+                    u, v = su[sg], sv[sg]
+                    r2 = 0.25 * ((P[v, 0] - P[u, 0]) ** 2 + (P[v, 1] - P[u, 1]) ** 2 + (P[v, 2] - P[u, 2]) ** 2)
+                    d2 = ((x - 0.5 * (P[u, 0] + P[v, 0])) ** 2 + (y - 0.5 * (P[u, 1] + P[v, 1])) ** 2
+                          + (z - 0.5 * (P[u, 2] + P[v, 2])) ** 2)
+                    if d2 < r2:
+                        if ns >= segs.shape[0]:
+                            s2 = np.empty(2 * segs.shape[0], dtype=np.int64)
+                            s2[:ns] = segs[:ns]
+                            segs = s2
+                        segs[ns] = sg
+                        ns += 1
+                        hit = True
+                    val = d2 - r2
+                    if best < 0 or (best_v == best_v and (val != val or val < best_v)):
+                        best, best_v = sg, val  # the first smallest, or the first NaN (as argmin)
         if hit:
             continue
-        a, b, c = T[f, 0], T[f, 1], T[f, 2]
-        v0 = (P0[b, 0] - P0[a, 0], P0[b, 1] - P0[a, 1], P0[b, 2] - P0[a, 2])
-        v1 = (P0[c, 0] - P0[a, 0], P0[c, 1] - P0[a, 1], P0[c, 2] - P0[a, 2])
-        v2 = (x - P0[a, 0], y - P0[a, 1], z - P0[a, 2])
-        d00 = v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]
-        d01 = v0[0] * v1[0] + v0[1] * v1[1] + v0[2] * v1[2]
-        d11 = v1[0] * v1[0] + v1[1] * v1[1] + v1[2] * v1[2]
-        d20 = v2[0] * v0[0] + v2[1] * v0[1] + v2[2] * v0[2]
-        d21 = v2[0] * v1[0] + v2[1] * v1[1] + v2[2] * v1[2]
-        den = d00 * d11 - d01 * d01
-        lv = (d11 * d20 - d01 * d21) / den
-        lw = (d00 * d21 - d01 * d20) / den
-        lu = 1.0 - lv - lw
-        if np.isfinite(lu) and np.isfinite(lv) and np.isfinite(lw) and min(lu, lv, lw) > 1e-9:
-            inner[j] = True
-            rad[j] = np.sqrt((x - A[j, 0]) ** 2 + (y - A[j, 1]) ** 2 + (z - A[j, 2]) ** 2)
-        elif best >= 0:
+        for it in range(ft_start[g], ft_start[g + 1]):
+            f = ft_items[it]
+            a, b, c = T[f, 0], T[f, 1], T[f, 2]
+            v0 = (P0[b, 0] - P0[a, 0], P0[b, 1] - P0[a, 1], P0[b, 2] - P0[a, 2])
+            v1 = (P0[c, 0] - P0[a, 0], P0[c, 1] - P0[a, 1], P0[c, 2] - P0[a, 2])
+            v2 = (x - P0[a, 0], y - P0[a, 1], z - P0[a, 2])
+            d00 = v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]
+            d01 = v0[0] * v1[0] + v0[1] * v1[1] + v0[2] * v1[2]
+            d11 = v1[0] * v1[0] + v1[1] * v1[1] + v1[2] * v1[2]
+            d20 = v2[0] * v0[0] + v2[1] * v0[1] + v2[2] * v0[2]
+            d21 = v2[0] * v1[0] + v2[1] * v1[1] + v2[2] * v1[2]
+            den = d00 * d11 - d01 * d01
+            lv = (d11 * d20 - d01 * d21) / den
+            lw = (d00 * d21 - d01 * d20) / den
+            lu = 1.0 - lv - lw
+            if not (np.isfinite(lu) and np.isfinite(lv) and np.isfinite(lw)):
+                continue
+            # the coordinate of vertex i measures the distance to the edge opposite it: tri_e[f, (i + 1) % 3]
+            ok = True
+            for i, lam in ((0, lu), (1, lv), (2, lw)):
+                lim = 1e-9 if feature[tri_e[f, (i + 1) % 3]] else -1e-12
+                if not lam > lim:
+                    ok = False
+            if ok:
+                inner[j] = True
+                holder[j] = f
+                rad[j] = np.sqrt((x - A[j, 0]) ** 2 + (y - A[j, 1]) ** 2 + (z - A[j, 2]) ** 2)
+                break
+        if not inner[j] and best >= 0:
             if ns >= segs.shape[0]:
                 s2 = np.empty(2 * segs.shape[0], dtype=np.int64)
                 s2[:ns] = segs[:ns]
                 segs = s2
             segs[ns] = best
             ns += 1
-    return segs[:ns], inner, rad
+    return segs[:ns], inner, rad, holder
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -765,13 +849,30 @@ class Conforming:
         self.vt_start = np.concatenate([[0], np.cumsum(np.bincount(self.T.ravel(), minlength=n0))]).astype(np.int64)
         self.edge_len = np.linalg.norm(self.P0[E[:, 1]] - self.P0[E[:, 0]], axis=1)
         self.tri_len_min = self.edge_len[self.tri_e].min(axis=1)  # each input triangle's shortest edge
+        # facets: coplanar convex groups of input triangles (planar_facets), or each triangle; a face's mark is
+        # its facet; the input edges inside a facet are no subsegments
+        self.fid = planar_facets(self.P0, self.T, self.E, self.edge_tri, self.tri_e, self.entity,
+                                 merge_coplanar and not keep_surface)
+        nf = int(self.fid.max()) + 1
+        self.nf = nf
+        order_f = np.argsort(self.fid, kind="stable")
+        self.ft_items = np.ascontiguousarray(order_f)
+        self.ft_start = np.concatenate([[0], np.cumsum(np.bincount(self.fid, minlength=nf))]).astype(np.int64)
+        self.frep = np.ascontiguousarray(order_f[self.ft_start[:-1]])  # a triangle of each facet
+        self.T_rep = np.ascontiguousarray(self.T[self.frep])
+        self.fsize = np.diff(self.ft_start)
+        self.feature = self.fid[self.edge_tri[:, 0]] != self.fid[self.edge_tri[:, 1]]  # edges between facets
+        self.facet_len_min = np.full(nf, np.inf)
+        np.minimum.at(self.facet_len_min, self.fid, self.tri_len_min)
+        self.mat_pos_f = np.ascontiguousarray(self.mat_pos[self.frep])
         # labels of the points: kind and the input vertex, edge or facet
         self.kind = np.zeros(n0, dtype=np.int64)
         self.ident = np.arange(n0, dtype=np.int64)
         # subsegments: ends, their input edge and parameters along it
-        ne = len(E)
-        self.su, self.sv = E[:, 0].copy(), E[:, 1].copy()
-        self.se = np.arange(ne, dtype=np.int64)
+        feat = np.flatnonzero(self.feature)
+        ne = len(feat)
+        self.su, self.sv = E[feat, 0].copy(), E[feat, 1].copy()
+        self.se = feat.astype(np.int64)
         self.sa, self.sb = np.zeros(ne), np.ones(ne)
         self.inside = [[] for _ in range(m)]
         self.n_inside = np.zeros(m, dtype=np.int64)  # len(self.inside[f]), kept as an array
@@ -822,10 +923,10 @@ class Conforming:
             self.dirty = np.concatenate([self.dirty, np.ones(len(tz.P) - len(self.dirty), dtype=np.bool_)])
             self.at = np.concatenate([self.at, np.full(len(tz.P) - len(self.at), -1, dtype=np.int64)])
         nt = tz.ctr[0]
-        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T, self.tri_e,
-              self.edge_tri, self.E, self.vt_start, self.vt_items, self.group, self.mat_pos, FACE, self.flat, self.seen,
-              self.dirty, self.at)
-        count = np.zeros(len(self.T), dtype=np.int64)
+        _mark(tz.P, tz.tet, tz.adj, tz.cons, tz.fresh, nt, tz.inf, self.kind, self.ident, self.T_rep, self.fid,
+              self.edge_tri, self.E, self.vt_start, self.vt_items, self.group, self.mat_pos_f, FACE, self.flat,
+              self.seen, self.dirty, self.at)
+        count = np.zeros(self.nf, dtype=np.int64)
         self.faces = _facet_faces(tz.tet, tz.cons, self.seen, nt, FACE, count)
         return self.faces, count
 
@@ -868,21 +969,26 @@ class Conforming:
         subsegment is added (a split changes an old subsegment's ends, never its edge)."""
         if self._by_edge is None or self._by_edge[0] != len(self.se):
             counts = np.bincount(self.se, minlength=len(self.E))
+            # a triangulation of a facet has its input triangles plus one per point on its border (a subsegment
+            # split) plus two per point inside: the base here, the points inside in ``missing``
+            extra = np.where(self.feature[self.tri_e], counts[self.tri_e] - 1, 0).sum(axis=1)
+            base = self.fsize + np.bincount(self.fid, weights=extra, minlength=self.nf).astype(np.int64)
             self._by_edge = (len(self.se), np.argsort(self.se, kind="stable"), np.concatenate([[0], np.cumsum(counts)]),
-                             counts[self.tri_e].sum(axis=1))
+                             base)
         return self._by_edge[1], self._by_edge[2]
 
     def facet_splits(self, facets, A, B, C):
         """For triangles (A, B, C) lying in facets: the subsegments to split and the points to insert inside
         facets (by Shewchuk's rule: the circumcentre, unless it encroaches a subsegment of the facet or falls
-        outside it).  Returns (subsegment ids, interior coordinates, their facets)."""
+        outside it).  Returns (subsegment ids, interior coordinates, the input triangle holding each)."""
         cc = _circumcentre3(A, B, C)
         order, start = self._subsegments_by_edge()
         facets = np.ascontiguousarray(facets, dtype=np.int64)
-        segs, is_in, rad = _split_rule(self.tz.P, self.P0, self.T, self.tri_e, order, start, self.su, self.sv, facets,
-                                       np.ascontiguousarray(cc), np.ascontiguousarray(A, dtype=np.float64))
+        segs, is_in, rad, holder = _split_rule(self.tz.P, self.P0, self.T, self.tri_e, self.feature, self.ft_start,
+                                               self.ft_items, order, start, self.su, self.sv, facets,
+                                               np.ascontiguousarray(cc), np.ascontiguousarray(A, dtype=np.float64))
         segs = np.unique(segs)
-        inner, inner_f, inner_r = cc[is_in], facets[is_in], rad[is_in]
+        inner, inner_f, inner_r = cc[is_in], holder[is_in], rad[is_in]
         if len(inner):  # circumcentres of cocircular triangles agree up to rounding: one point each
             tol = 1e-9 * self.scale
             _, first, _ = unique_rows(np.round(inner / tol))
@@ -933,10 +1039,10 @@ class Conforming:
         self.dirty[:] = False
         miss_seg = np.flatnonzero(~present)
         self._subsegments_by_edge()
-        b = self._by_edge[3]  # points on each facet's border: as many as the subsegments of its edges
-        want = 2 * self.n_inside + b - 2
+        inside = np.bincount(self.fid, weights=self.n_inside, minlength=self.nf).astype(np.int64)
+        want = self._by_edge[3] + 2 * inside
         if (count > want).any():
-            raise MeshError("Internal error: more mesh faces lie in an input triangle than a triangulation has.")
+            raise MeshError("Internal error: more mesh faces lie in an input facet than a triangulation has.")
         return miss_seg, np.flatnonzero(count < want)
 
     def _frame_of(self, f):
@@ -944,7 +1050,7 @@ class Conforming:
         incomplete for several rounds)."""
         fr = self._frame.get(f)
         if fr is None:
-            a, b, c = self.P0[self.T[f]]
+            a, b, c = self.P0[self.T_rep[f]]
             u = b - a
             u /= np.linalg.norm(u)
             v = _cross(_cross(b - a, c - a), u)
@@ -954,17 +1060,22 @@ class Conforming:
 
     def _missing_triangles(self, facets):
         """Triangles of each incomplete facet's planar Delaunay triangulation that are no mesh face (and not
-        flat: three points on one edge of the facet)."""
+        flat: three points on one input edge, or a triangle of almost no area, three border points of a facet
+        collinear up to rounding)."""
         faces = self.faces
         hv = np.sort(faces[np.isin(faces[:, 0], facets)][:, 1:], axis=1)
         order, start = self._subsegments_by_edge()
         P = self.tz.P
         out_f, out_t = [], []
         for f in facets.tolist():
-            ks = np.concatenate([order[start[e]:start[e + 1]] for e in self.tri_e[f]])
-            ids = np.unique(np.concatenate([self.T[f], self.su[ks], self.sv[ks], np.array(self.inside[f], dtype=np.int64)]))
+            tris_f = self.ft_items[self.ft_start[f]:self.ft_start[f + 1]]
+            es = np.unique(self.tri_e[tris_f].ravel())
+            es = es[self.feature[es]]
+            ks = np.concatenate([order[start[e]:start[e + 1]] for e in es]) if len(es) else np.zeros(0, np.int64)
+            ids = np.unique(np.concatenate([self.T[tris_f].ravel(), self.su[ks], self.sv[ks]]
+                                           + [np.array(self.inside[t], dtype=np.int64) for t in tris_f.tolist()]))
             u, v = self._frame_of(f)
-            X = P[ids] - self.P0[self.T[f, 0]]
+            X = P[ids] - self.P0[self.T_rep[f, 0]]
             tris = ids[delaunay_2d(np.column_stack([X @ u, X @ v]))]
             out_f.append(np.full(len(tris), f, dtype=np.int64))
             out_t.append(tris)
@@ -974,13 +1085,18 @@ class Conforming:
         # a triangle is a mesh face when its sorted vertex triple is one of the facet faces'
         _, _, inv = unique_rows(np.vstack([hv, np.sort(tris, axis=1)]))
         keep = ~np.isin(inv[len(hv):], inv[: len(hv)])
-        # flat: every vertex on one edge e of the facet (its end, or a point labelled on e)
+        # flat: every vertex on one input edge e (its end, or a point labelled on e)
         kind, ident = self.kind[tris], self.ident[tris]
         for j in range(3):
-            e = self.tri_e[fs, j]
-            on = ((kind == VERTEX) & ((tris == self.E[e, 0][:, None]) | (tris == self.E[e, 1][:, None]))) | (
+            e = np.where(kind[:, j] == ON_EDGE, ident[:, j], -1)
+            ee = self.E[np.maximum(e, 0)]
+            on = ((kind == VERTEX) & ((tris == ee[:, :1]) | (tris == ee[:, 1:]))) | (
                 (kind == ON_EDGE) & (ident == e[:, None]))
-            keep &= ~on.all(axis=1)
+            keep &= ~((e >= 0) & on.all(axis=1))
+        A, B, C = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
+        area2 = np.linalg.norm(np.cross(B - A, C - A), axis=1)
+        longest = np.max([np.einsum("ij,ij->i", X, X) for X in (B - A, C - B, A - C)], axis=0)
+        keep &= area2 > 1e-10 * longest
         return fs[keep], tris[keep]
 
     def recover(self):
@@ -1011,7 +1127,7 @@ class Conforming:
             stuck = stuck + 1 if np.array_equal(incomplete, last) else 0
             last = incomplete
             if stuck >= STUCK_ROUNDS:
-                f = int(incomplete[0])
+                f = int(self.frep[incomplete[0]])
                 raise MeshError(f"Boundary recovery is stuck on input triangle {int(self.input_ids[self.T[f]][0])}-"
                                 f"{int(self.input_ids[self.T[f]][1])}-{int(self.input_ids[self.T[f]][2])}: "
                                 f"{STUCK_ROUNDS} rounds of Steiner points did not recover it (a flat tetrahedron "
@@ -1054,8 +1170,8 @@ class Conforming:
         # only surface points count: an interior point never destroys a subfacet (protected insertion), and
         # splitting for it would chase the circumcentres of refinement down to the boundary
         bad = (np.einsum("ij,ij->i", q, q) < r2 * (1.0 - 1e-12)) & (self.kind[apex] >= 0)
-        keep = np.array([not self._sharp([f], x) for f, x in zip(tz.cons[s4[bad]].tolist(), apex[bad].tolist())],
-                        dtype=bool)
+        keep = np.array([not self._sharp(self.ft_items[self.ft_start[f]:self.ft_start[f + 1]].tolist(), x)
+                         for f, x in zip(tz.cons[s4[bad]].tolist(), apex[bad].tolist())], dtype=bool)
         rows = np.column_stack([tz.cons[s4[bad]], np.sort(F[bad], axis=1)])[keep]
         rows = unique_rows(rows)[0] if len(rows) else rows.reshape(0, 4)
         return segs, rows
@@ -1127,9 +1243,9 @@ class Conforming:
         if self._classified and _flood_unknown(tz.tet, tz.adj, tz.cons, tz.region, self.flat, nt):
             return tz.region[:nt]
         self._classified = True
-        comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T, self.flat)
+        comp, best_f, best_o = _flood(tz.P, tz.tet, tz.adj, tz.cons, nt, tz.inf, self.T_rep, self.flat)
         s = self.surface
-        shell = self.shell_of[np.maximum(best_f, 0)]
+        shell = self.shell_of[self.frep[np.maximum(best_f, 0)]]
         inside = np.where(s.volume[shell] > 0, best_o > 0, best_o < 0)
         par = s.parent[shell]
         outer = np.where(par >= 0, s.region_of_shell[np.maximum(par, 0)], 0)
@@ -1149,8 +1265,8 @@ class Conforming:
         return T[keep], slots[keep], reg[keep]
 
     def boundary(self, slots=None):
-        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), facets).
-        ``slots``: the material's slots when known (``material()``)."""
+        """The marked faces with material on exactly one side, outward from it: (triangles (k, 3), an input
+        triangle of the facet each lies in).  ``slots``: the material's slots when known (``material()``)."""
         tz = self.tz
         if slots is None:
             _, slots, _ = self.material()
@@ -1161,7 +1277,7 @@ class Conforming:
         s4 = s4[out]
         t, i = s4 >> 2, s4 & 3
         tri = tz.tet.reshape(-1, 4)[t[:, None], FACE[i]]
-        return tri, f[out]
+        return tri, self.frep[f[out]]
 
 
 def _entities(mesh: Mesh) -> np.ndarray:

@@ -309,7 +309,7 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
             # tetrahedra span several edges at one shell and are bad at every scale, so splits for their ratio
             # stop at a floor, a fraction of the input triangle's shortest edge (the meshes without small
             # angles split no piece below 0.09 of it); else they go on until a split point rounds onto a point
-            trap |= keep & ~big & (r < MIN_PIECE * conf.tri_len_min[refused[:, 3]])
+            trap |= keep & ~big & (r < MIN_PIECE * conf.facet_len_min[refused[:, 3]])
             st.kept_for_angle += int(np.count_nonzero(trap))
             refused = refused[keep & ~trap]
         if len(refused) and not conf.keep_surface:
