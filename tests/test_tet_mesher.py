@@ -514,7 +514,8 @@ def test_planar_facets_are_convex_coplanar_groups_of_one_entity():
         u = u / np.linalg.norm(u)
         v = np.cross(n / np.linalg.norm(n), u)
         hull = ConvexHull(np.column_stack([(X - X[0]) @ u, (X - X[0]) @ v])).volume
-        area = 0.5 * np.linalg.norm(np.cross(P[T[tris, 1]] - P[T[tris, 0]], P[T[tris, 2]] - P[T[tris, 0]]), axis=1).sum()
+        cross = np.cross(P[T[tris, 1]] - P[T[tris, 0]], P[T[tris, 2]] - P[T[tris, 0]])
+        area = 0.5 * np.linalg.norm(cross, axis=1).sum()
         return hull, area
 
     merged = 0
