@@ -233,18 +233,12 @@ def test_shapes(name):
 def test_gabriel_boundary():
     """Splitting every boundary piece a surface vertex encroaches (Shewchuk's eager rule) keeps all the properties."""
     for s in (cube(n=2), torus(nu=24, nv=12)):
-        # without coplanar merging: a quadrilateral re-split along the other diagonal leaves input vertices with
-        # more small angles between input edges, where the eager splits stop short of the bound (93 tetrahedra
-        # above it on this torus)
-        mesh, rep = delaunay_mesh(s, gabriel=True, improve=False, merge_coplanar=False)
-        check_mesh(mesh, s)
-        assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
-        plain, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=False)
-        assert rep.surface_steiner >= rep0.surface_steiner
-    s = cube(n=2)
-    mesh, rep = delaunay_mesh(s, gabriel=True, improve=False)
-    check_mesh(mesh, s, merged=True)
-    assert rep.above_bound == 0 and check_bound(mesh, 1.4) == rep.above_bound
+        for merge in (True, False):
+            mesh, rep = delaunay_mesh(s, gabriel=True, improve=False, merge_coplanar=merge)
+            check_mesh(mesh, s, merged=merge)
+            assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
+            plain, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=merge)
+            assert rep.surface_steiner >= rep0.surface_steiner
 
 
 def test_improvement_lifts_the_smallest_angle():

@@ -662,6 +662,17 @@ def _thin(X, r, fraction):
     return keep
 
 
+@njit(cache=True, nogil=True)
+def _push(a, n, x):
+    """a[n] = x, doubling a when full; returns (a, n + 1)."""
+    if n >= a.shape[0]:
+        b = np.empty(2 * a.shape[0], dtype=a.dtype)
+        b[:n] = a[:n]
+        a = b
+    a[n] = x
+    return a, n + 1
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _split_rule(P, P0, T, tri_e, feature, ft_start, ft_items, order, start, su, sv, facets, cc, A):
     """Shewchuk's rule for the circumcentres cc of triangles lying in ``facets``: each one that lies in the
@@ -695,12 +706,7 @@ def _split_rule(P, P0, T, tri_e, feature, ft_start, ft_items, order, start, su, 
                     d2 = ((x - 0.5 * (P[u, 0] + P[v, 0])) ** 2 + (y - 0.5 * (P[u, 1] + P[v, 1])) ** 2
                           + (z - 0.5 * (P[u, 2] + P[v, 2])) ** 2)
                     if d2 < r2:
-                        if ns >= segs.shape[0]:
-                            s2 = np.empty(2 * segs.shape[0], dtype=np.int64)
-                            s2[:ns] = segs[:ns]
-                            segs = s2
-                        segs[ns] = sg
-                        ns += 1
+                        segs, ns = _push(segs, ns, sg)
                         hit = True
                     val = d2 - r2
                     if best < 0 or (best_v == best_v and (val != val or val < best_v)):
@@ -736,12 +742,7 @@ def _split_rule(P, P0, T, tri_e, feature, ft_start, ft_items, order, start, su, 
                 rad[j] = np.sqrt((x - A[j, 0]) ** 2 + (y - A[j, 1]) ** 2 + (z - A[j, 2]) ** 2)
                 break
         if not inner[j] and best >= 0:
-            if ns >= segs.shape[0]:
-                s2 = np.empty(2 * segs.shape[0], dtype=np.int64)
-                s2[:ns] = segs[:ns]
-                segs = s2
-            segs[ns] = best
-            ns += 1
+            segs, ns = _push(segs, ns, best)
     return segs[:ns], inner, rad, holder
 
 
