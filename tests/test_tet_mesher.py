@@ -560,3 +560,18 @@ def test_a_cylinder_of_skinny_facets_needs_few_steiner_points():
     covers_input(raw, s, merged=True)
     assert volumes(raw.points, raw.cells_of("tetra")).sum() == pytest.approx(enclosed_volume(s), rel=1e-9)
     assert _inside_circumspheres(raw.points, raw.cells_of("tetra")) == 0
+
+
+def test_float32_quads_are_merged_to_their_precision():
+    """Blender stores coordinates as float32: a torus's quads are planar only to about 1e-7 of their size there.
+    They are still facets (``recover.RESPLIT_PLANAR``, 1e-5), so recovery needs fewer Steiner points than
+    without merging, and the mesh is the input's to that precision (volume, boundary in the facets)."""
+    t = torus(nu=32, nv=16)
+    s = Mesh(t.points.astype(np.float32).astype(np.float64), [CellBlock("triangle", t.cells[0].data)])
+    mesh, rep = delaunay_mesh(s)
+    P, tets, tris, vol = check_volume_mesh(mesh)
+    assert vol == pytest.approx(enclosed_volume(s), rel=1e-6)
+    covers_input(mesh, s, tol=1e-5, merged=True)
+    assert rep.resplit > 0 and rep.min_dihedral > 10.0
+    _, rep0 = delaunay_mesh(s, merge_coplanar=False)
+    assert rep.surface_steiner < rep0.surface_steiner / 2

@@ -401,7 +401,10 @@ def _coplanar_pairs(P, T, E, edge_tri, tol):
     return dist <= tol * np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
 
 
-RESPLIT_PLANAR = 1e-12  # a quadrilateral is re-split when planar to this times its diagonal (a torus's: rounding)
+# coplanar facets: a triangle's far corner within this times the shared edge's length of its neighbour's plane
+# (and a whole facet within it times its extent): Blender stores coordinates as float32, so its UV sphere's and
+# torus's quads, planar in exact arithmetic, are so only to about 2e-6 of their size
+RESPLIT_PLANAR = 1e-5
 RESPLIT_PASSES = 8
 
 
@@ -495,10 +498,11 @@ def resplit_coplanar(P, T, entity, mat_pos, tz):
 
 
 @njit(**_JIT)
-def _convex_groups(P, T, tri_e, border, order, gstart):
-    """For each group of triangles (``order[gstart[g]:gstart[g + 1]]``, coplanar): whether every corner of the
-    group lies on the inner side of, or on, the line of each border edge (as its triangle runs it), to 1e-9 of
-    the group's extent (floating point)."""
+def _convex_groups(P, T, tri_e, border, order, gstart, planar):
+    """For each group of triangles (``order[gstart[g]:gstart[g + 1]]``, pairwise coplanar): whether every corner
+    of the group lies within ``planar`` times the group's extent of its first triangle's plane and on the inner
+    side of, or on, the line of each border edge (as its triangle runs it), to 1e-9 of the extent (floating
+    point)."""
     ng = gstart.shape[0] - 1
     out = np.ones(ng, dtype=np.bool_)
     for g in range(ng):
@@ -529,6 +533,10 @@ def _convex_groups(P, T, tri_e, border, order, gstart):
                     for i in range(3):
                         x = T[order[r], i]
                         dx, dy, dz = P[x, 0] - P[u, 0], P[x, 1] - P[u, 1], P[x, 2] - P[u, 2]
+                        # the whole group in one plane (pairs within tol could drift along a curved surface)
+                        if abs(((P[x, 0] - P[a, 0]) * nx + (P[x, 1] - P[a, 1]) * ny + (P[x, 2] - P[a, 2]) * nz)) \
+                                > planar * ext * nn:
+                            out[g] = False
                         # (e x d) . n / (|e| |n|): the signed distance of x from the edge's line, inside positive
                         side = ((ey * dz - ez * dy) * nx + (ez * dx - ex * dz) * ny + (ex * dy - ey * dx) * nz)
                         if side < -1e-9 * ext * el * nn:
@@ -561,7 +569,7 @@ def planar_facets(P, T, E, edge_tri, tri_e, entity, merge):
     border = comp[f] != comp[g]
     order = np.argsort(comp, kind="stable")
     gstart = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=m))]).astype(np.int64)
-    convex = _convex_groups(P, T, tri_e, border, order, gstart)
+    convex = _convex_groups(P, T, tri_e, border, order, gstart, RESPLIT_PLANAR)
     fid[~convex[comp]] = -1
     alone = fid < 0
     fid[alone] = m + np.flatnonzero(alone)  # each triangle of a non-convex group on its own
@@ -887,7 +895,7 @@ class Conforming:
         self.present = np.zeros(0, dtype=np.bool_)  # per subsegment, as of the last check
         # planes: input triangles joined across edges where they are exactly coplanar
         from ..validity import _components
-        cop = _coplanar_pairs(self.P0, self.T, self.E, self.edge_tri, 1e-9)
+        cop = _coplanar_pairs(self.P0, self.T, self.E, self.edge_tri, 1e-9) | ~self.feature  # a facet is one plane
         self.group = _components(self.edge_tri[cop, 0], self.edge_tri[cop, 1], m).astype(np.int64)
         nrm = np.cross(self.P0[self.T[:, 1]] - self.P0[self.T[:, 0]], self.P0[self.T[:, 2]] - self.P0[self.T[:, 0]])
         self.unit = nrm / np.linalg.norm(nrm, axis=1)[:, None] * np.where(self.mat_pos, -1.0, 1.0)[:, None]
