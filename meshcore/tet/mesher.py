@@ -23,8 +23,11 @@ the material region (``ClosedSurface.region_of_shell``) and a triangle block
 of the boundary, outward from the material, whose entity is the input
 triangle's own entity where the input carries one, else its shell's number
 plus one; boundary nodes are classified (2, that face entity), interior
-nodes (3, region).  Every boundary triangle lies in one input triangle and
-together they cover each exactly; the tetrahedra fill the solid (positive
+nodes (3, region).  Every boundary triangle lies in one input facet (a
+convex group of coplanar input triangles of one entity, ``tet.recover.
+planar_facets``; one triangle with ``merge_coplanar=False``) and together they
+cover each exactly (up to the facet's own non-planarity, at most 1e-5 of its
+size); the tetrahedra fill the solid (positive
 volumes by exact ``orient3d``, conforming, closed outward boundary).  Before
 step 4 the tetrahedra are Delaunay (no mesh node strictly inside any
 circumsphere; not so after a constrained recovery); ``improve=False`` keeps
@@ -135,7 +138,11 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
     - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
     - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra);
     - ``gabriel``: also split every subsegment and subfacet a surface vertex encroaches, before refinement and
-      each round (Shewchuk's eager rule): better angles at the boundary, about 2-3 times the tetrahedra.
+      each round (Shewchuk's eager rule): better angles at the boundary, about 2-3 times the tetrahedra;
+    - ``merge_coplanar``: coplanar facet merging (TetGen's default; False is its -M): convex groups of coplanar
+      input triangles of one entity are one facet each, cut however the tetrahedralisation cuts them, so no
+      Steiner point goes where it takes another diagonal than the input's (ignored with ``keep_surface``).
+    Tetrahedra flat to rounding left after step 4 are taken out the same way as with ``keep_surface``.
     Returns (Mesh, DelaunayReport).
     """
     B = check_bound(radius_edge)

@@ -15,18 +15,25 @@ union of its edges and faces.
   vertex nearest the midpoint (Shewchuk's concentric shells, so splits near a
   small input angle do not chase each other down).  A split point is the
   input edge's own a + t (b - a).
-- subfacets: each input triangle F is its own facet; its points are its
-  corners, the points on its edges and the points inserted inside it.  F is
-  recovered when the mesh faces made of F's points number 2 i + b - 2 (i
-  inside, b on its border): the count of any triangulation of those points,
+- facets: a facet F is a convex group of coplanar input triangles of one
+  entity (``planar_facets``, coplanar facet merging), or with
+  ``merge_coplanar=False`` and with keep_surface each triangle alone; only
+  the input edges between facets are subsegments.  F's points are its
+  triangles' corners, the points on its border and the points inserted
+  inside it.  F is recovered when the mesh faces made of F's points number
+  its triangles plus one per border point and two per inner point (for one
+  triangle 2 i + b - 2): the count of any triangulation of those points,
   and mesh faces never overlap.  Otherwise the triangles of the planar
   Delaunay triangulation of F's points that are no mesh face are missing: the
   circumcentre of each is inserted, unless it lies in the diametral ball of a
-  subsegment of F (then that subsegment is split) or outside F (then the
-  subsegment nearest it is split).
+  subsegment of F's border (then that subsegment is split) or outside F (then
+  the border subsegment nearest it is split).  Before the facets are made,
+  a planar quadrilateral of two input triangles is re-split along the
+  diagonal the tetrahedralisation has (``resplit_coplanar``).
 - a face is "in F" by its vertices' labels, not by floating-point
-  coplanarity: every vertex is a corner of F, on an edge of F or inside F, and
-  not all three lie on one edge of F.
+  coplanarity: every vertex is a corner of one of F's triangles, on one of
+  their edges or inside one, and not all three lie on one input edge (F is
+  convex, so such a face lies in it).
 
 Every split makes the pieces smaller; rounds are capped (``MAX_ROUNDS``), so
 are the Steiner points (``max_steiner``) and the rounds one input triangle may
