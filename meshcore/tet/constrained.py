@@ -349,7 +349,7 @@ def _flat(P, T):
     return bool(len(T)) and float(_mean_ratio(P, T).min()) < ETA_FLAT
 
 
-def _close_piece(P, faces, new_index, points=True):
+def _close_piece(P, faces, new_index):
     """Tetrahedra (VTK order) closing one piece, and the new interior point used (or None); (None, None)."""
     from . import front as fr
     from .aft import _delaunay_pocket, _mean_ratio, _star_point, _vertex_cone
@@ -362,7 +362,7 @@ def _close_piece(P, faces, new_index, points=True):
     V = _vertex_cone(P, faces)
     if V is not None:
         return V, None
-    x = _star_point(P, faces) if points else None
+    x = _star_point(P, faces)
     if x is not None:
         cone = np.column_stack([faces[:, 1], faces[:, 0], faces[:, 2], np.full(len(faces), len(P))])
         if _mean_ratio(np.vstack([P, x[None]]), cone).min() >= fr.ETA_FLAT:
@@ -694,11 +694,11 @@ def _certify(P, newT, faces, n):
     return (np.array_equal(unpaired, np.sort(border)) and np.isin(fk[walls], nk).all())
 
 
-def _fill(conf, cav, tris, st, rounds=GROW_ROUNDS, points=True):
-    """Fill one cavity (slots ``cav``, missing triangles ``tris`` inside it), growing it up to ``rounds`` times
-    as the module says; returns the slots of the new tetrahedra."""
+def _fill(conf, cav, tris, st):
+    """Fill one cavity (slots ``cav``, missing triangles ``tris`` inside it), growing it up to ``GROW_ROUNDS``
+    times as the module says; returns the slots of the new tetrahedra."""
     tz = conf.tz
-    for rnd in range(rounds + 1):
+    for rnd in range(GROW_ROUNDS + 1):
         n = np.int64(tz.n + 1)
         nt = int(tz.ctr[0])
         T4 = tz.tet[: 4 * nt].reshape(nt, 4)
@@ -719,7 +719,7 @@ def _fill(conf, cav, tris, st, rounds=GROW_ROUNDS, points=True):
             if ok:
                 for p in range(int(lab.max()) + 1):
                     pf = faces[lab == p]
-                    D, x = _close_piece(P, pf, tz.n + len(newP), points)
+                    D, x = _close_piece(P, pf, tz.n + len(newP))
                     if D is None:
                         ok = False
                         grow |= np.isin(T4, np.unique(pf)).any(axis=1)

@@ -528,6 +528,13 @@ def _convex_groups(P, T, tri_e, border, order, gstart, planar):
                 x = T[order[q], j]
                 for k in range(3):
                     ext = max(ext, abs(P[x, k] - P[a, k]))
+        # the whole group in one plane (pairs within tol could drift along a curved surface)
+        for q in range(lo, hi):
+            for j in range(3):
+                x = T[order[q], j]
+                if abs((P[x, 0] - P[a, 0]) * nx + (P[x, 1] - P[a, 1]) * ny + (P[x, 2] - P[a, 2]) * nz) \
+                        > planar * ext * nn:
+                    out[g] = False
         for q in range(lo, hi):
             t = order[q]
             for j in range(3):
@@ -540,10 +547,6 @@ def _convex_groups(P, T, tri_e, border, order, gstart, planar):
                     for i in range(3):
                         x = T[order[r], i]
                         dx, dy, dz = P[x, 0] - P[u, 0], P[x, 1] - P[u, 1], P[x, 2] - P[u, 2]
-                        # the whole group in one plane (pairs within tol could drift along a curved surface)
-                        if abs(((P[x, 0] - P[a, 0]) * nx + (P[x, 1] - P[a, 1]) * ny + (P[x, 2] - P[a, 2]) * nz)) \
-                                > planar * ext * nn:
-                            out[g] = False
                         # (e x d) . n / (|e| |n|): the signed distance of x from the edge's line, inside positive
                         side = ((ey * dz - ez * dy) * nx + (ez * dx - ex * dz) * ny + (ex * dy - ey * dx) * nz)
                         if side < -1e-9 * ext * el * nn:
@@ -563,14 +566,7 @@ def planar_facets(P, T, E, edge_tri, tri_e, entity, merge):
     from ..validity import _components
 
     f, g = edge_tri[:, 0], edge_tri[:, 1]
-    apex = T[g].sum(axis=1) - E.sum(axis=1)
-    a, b, c = P[T[f, 0]], P[T[f, 1]], P[T[f, 2]]
-    nrm = np.cross(b - a, c - a)
-    nn = np.linalg.norm(nrm, axis=1)
-    elen = np.linalg.norm(P[E[:, 1]] - P[E[:, 0]], axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        flat = np.abs(np.einsum("ij,ij->i", P[apex] - a, nrm)) <= RESPLIT_PLANAR * elen * nn
-    join = flat & (entity[f] == entity[g])
+    join = _coplanar_pairs(P, T, E, edge_tri, RESPLIT_PLANAR) & (entity[f] == entity[g])
     comp = _components(f[join], g[join], m).astype(np.int64)
     fid = comp.copy()
     border = comp[f] != comp[g]
