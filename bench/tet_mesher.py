@@ -1,7 +1,7 @@
 """The Delaunay tetrahedral mesher against TetGen on the same closed surfaces and the same radius-edge bound.
 
-    python bench/tet_mesher.py [--bound 1.4] [--repeat 1] [--shapes cube,sphere,torus,lshape,cavity] [--gabriel]
-                               [--keep-surface] [--cpu] [--profile N]
+    python bench/tet_mesher.py [--bound 1.4] [--repeat 1] [--shapes cube,sphere,torus,lshape,cavity,uvsphere,star]
+                               [--gabriel] [--keep-surface] [--cpu] [--profile N]
 
 meshcore: ``meshcore.tet.mesher.delaunay_mesh(surface, radius_edge=B, size=h)`` after a warm-up call (numba
 compiled or loaded from its cache).  TetGen: the ``tetgen`` package (TetGen 1.6 through pyvista's wrapper),
@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+import solids  # noqa: E402
 from test_stuffing import cube, icosphere, torus  # noqa: E402
 from test_tet_mesher import l_shape, nested, schoenhardt  # noqa: E402
 
@@ -41,6 +42,11 @@ SHAPES = {
     "torus": (lambda: torus(nu=32, nv=16), None),
     "lshape": (l_shape, 0.3),
     "cavity": (nested, 0.4),
+    # small input angles: Blender's default UV sphere (float32, 11.25 degrees at the poles) and a star solid (a
+    # spike of 18 degree face angles)
+    "uvsphere": (solids.uv_sphere, None),
+    "star": (lambda: solids.star_solid(np.random.default_rng(0).uniform(0.6, 1.4, solids.icosphere_vertices(2))),
+             None),
     "schoenhardt": (schoenhardt, None),
 }
 
@@ -106,7 +112,7 @@ def main():
                    below_10_ratio=round(bad / bad2, 3) if bad2 else None, time_ratio=round(best / best_tg, 2))
         row["clock"] = "process" if args.cpu else "wall"
         rows.append(row)
-        print(f"{name:7s} meshcore {n:>8,} tets {bad:>5} <10deg min {dmin:6.2f} {best:7.2f} s | "
+        print(f"{name:8s} meshcore {n:>8,} tets {bad:>5} <10deg min {dmin:6.2f} {best:7.2f} s | "
               f"TetGen {n2:>8,} tets {bad2:>5} <10deg min {dmin2:6.2f} {best_tg:7.2f} s | time x{best / best_tg:.1f}")
         print("        phases (wall s): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items()))
         if args.profile:

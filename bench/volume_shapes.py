@@ -41,6 +41,7 @@ SHAPES = {
     "plate 3x3x0.3": lambda: S.box(3, 3, 0.3, (6, 6, 1)),
     "plate 3x3x0.1": lambda: S.box(3, 3, 0.1, (6, 6, 1)),
     "star solid": lambda: S.star_solid(np.random.default_rng(0).uniform(0.6, 1.4, S.icosphere_vertices(2))),
+    "UV sphere": S.uv_sphere,
 }
 
 

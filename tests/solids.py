@@ -158,3 +158,26 @@ def star_solid(radii, k=2):
 def icosphere_vertices(k=2):
     """How many vertices ``star_solid`` needs radii for."""
     return 10 * 4 ** k + 2
+
+
+def uv_sphere(segments=32, rings=16, radius=1.0, float32=True):
+    """Blender's default UV sphere: triangle fans at the poles (``segments`` spokes, 360/segments degrees apart:
+    11.25 at the default), planar quads between (cut along one diagonal), coordinates rounded to float32 as
+    Blender stores them unless asked.  Outward by construction: rings run pole to pole, segments
+    counterclockwise seen from +z."""
+    th = np.linspace(0.0, np.pi, rings + 1)[1:-1]
+    ph = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    ring = np.column_stack([np.outer(np.sin(th), np.cos(ph)).ravel(), np.outer(np.sin(th), np.sin(ph)).ravel(),
+                            np.repeat(np.cos(th), segments)])
+    P = radius * np.vstack([[0.0, 0.0, 1.0], ring, [0.0, 0.0, -1.0]])
+    if float32:
+        P = P.astype(np.float32).astype(np.float64)
+    j = np.arange(segments)
+    at = lambda r, k: 1 + r * segments + k % segments  # noqa: E731
+    south = len(P) - 1
+    T = [np.column_stack([np.zeros(segments, int), at(0, j), at(0, j + 1)]),
+         np.column_stack([np.full(segments, south), at(rings - 2, j + 1), at(rings - 2, j)])]
+    for r in range(rings - 2):
+        a, b, c, d = at(r, j), at(r + 1, j), at(r + 1, j + 1), at(r, j + 1)
+        T += [np.column_stack([a, b, c]), np.column_stack([a, c, d])]
+    return _outward(P, np.vstack(T))

@@ -1,7 +1,8 @@
 """The Delaunay tetrahedral mesher (meshcore.tet.mesher): exact positive volumes, conformity, a boundary that is the
 input surface refined (every input facet, a triangle or a planar group of them, covered exactly by boundary
 triangles lying in it), the input's volume,
-the radius-edge bound, the Delaunay property before improvement, classification, and the error paths."""
+the radius-edge bound, the constrained Delaunay property before improvement, classification, and the error
+paths."""
 
 import numpy as np
 import pytest
@@ -123,6 +124,64 @@ def _inside_circumspheres(P, T):
     return bad
 
 
+@njit(cache=False)
+def _apex_inside(P, T, t, apex):
+    out = np.zeros(t.shape[0], dtype=np.bool_)
+    for k in range(t.shape[0]):
+        a, b, c, d = T[t[k], 0], T[t[k], 1], T[t[k], 2], T[t[k], 3]
+        p = apex[k]
+        out[k] = insphere(P[b, 0], P[b, 1], P[b, 2], P[a, 0], P[a, 1], P[a, 2], P[c, 0], P[c, 1], P[c, 2],
+                          P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0
+    return out
+
+
+def not_locally_delaunay(mesh, tol=1e-9):
+    """How many faces shared by two tetrahedra of one region are not locally Delaunay: the apex of one strictly
+    inside the other's circumsphere (exact insphere).  Zero for a constrained Delaunay tetrahedralisation of
+    the recovered boundary (the constrained Delaunay lemma: locally Delaunay across every face that is no
+    constraint makes it constrained Delaunay).  Excused: a face (q, x, y) whose tetrahedra stand on two boundary
+    triangles (x, y, a1), (x, y, a2) of one facet with x, y, a1, a2 cocircular to ``tol`` of their size (a
+    merged quadrilateral's two diagonals are both Delaunay in its plane, and which one the boundary took is
+    not the tetrahedra's to decide)."""
+    T = mesh.cells_of("tetra").astype(np.int64)
+    reg = mesh.cells[0].entity
+    F = np.concatenate([T[:, [1, 2, 3]], T[:, [0, 2, 3]], T[:, [0, 1, 3]], T[:, [0, 1, 2]]])
+    owner = np.tile(np.arange(len(T)), 4)
+    apex = T.T.ravel()
+    _, inv = np.unique(np.sort(F, axis=1), axis=0, return_inverse=True)
+    order = np.argsort(inv.ravel(), kind="stable")
+    sinv = inv.ravel()[order]
+    k = np.flatnonzero(sinv[:-1] == sinv[1:])  # a face of two tetrahedra: two neighbours in this order
+    f1, f2 = order[k], order[k + 1]
+    same = reg[owner[f1]] == reg[owner[f2]]
+    f1, f2 = f1[same], f2[same]
+    P = np.ascontiguousarray(mesh.points, dtype=np.float64)
+    bad = _apex_inside(P, T, owner[f1], apex[f2]) | _apex_inside(P, T, owner[f2], apex[f1])
+    boundary = {tuple(t) for t in np.sort(mesh.cells_of("triangle"), axis=1).tolist()}
+    scale = np.ptp(P, axis=0).max()
+    for j in np.flatnonzero(bad):
+        a1, a2, face = apex[f1[j]], apex[f2[j]], F[f1[j]]
+        for q in face:
+            x, y = [v for v in face if v != q]
+            if (tuple(sorted((x, y, a1))) in boundary and tuple(sorted((x, y, a2))) in boundary
+                    and _cocircular(P[[x, y, a1, a2]], tol * scale)):
+                bad[j] = False
+                break
+    return int(np.count_nonzero(bad))
+
+
+def _cocircular(X, tol):
+    """Four points in one plane on one circle, to tol."""
+    n = np.cross(X[1] - X[0], X[2] - X[0])
+    n /= np.linalg.norm(n)
+    if abs((X[3] - X[0]) @ n) > tol:
+        return False
+    a, b = X[1] - X[0], X[2] - X[0]
+    w = np.cross(a, b)
+    c = X[0] + (np.cross(w, a) * (b @ b) + np.cross(b, w) * (a @ a)) / (2 * (w @ w))
+    return abs(np.linalg.norm(X[3] - c) - np.linalg.norm(X[0] - c)) <= tol
+
+
 def planar_groups(surface, tol=1e-9):
     """Each input triangle's planar group: triangles joined across shared edges where they lie in one plane (up
     to tol times the surface's size), the facets the mesher may merge."""
@@ -220,9 +279,11 @@ def test_shapes(name):
          "torus": lambda: torus(nu=16, nv=8), "l_shape": l_shape, "thin_plate": thin_plate}[name]()
     mesh, rep = delaunay_mesh(s, improve=False)
     check_mesh(mesh, s, merged=True)
-    # the radius-edge bound holds everywhere (no input angle is small here) and the mesh is Delaunay
+    # the radius-edge bound holds everywhere (no input angle is small here); the mesh is constrained Delaunay,
+    # which in a convex solid is Delaunay
     assert rep.above_bound == 0 and check_bound(mesh, 1.4) == 0
-    if len(mesh.points) < 1500:
+    assert not_locally_delaunay(mesh) == 0
+    if name in ("cube", "octahedron", "icosphere", "thin_plate"):
         assert _inside_circumspheres(mesh.points, mesh.cells_of("tetra")) == 0
     better, rep2 = delaunay_mesh(s)
     check_mesh(better, s, merged=True)
@@ -246,6 +307,8 @@ def test_improvement_lifts_the_smallest_angle():
     raw, r0 = delaunay_mesh(s, improve=False)
     mesh, rep = delaunay_mesh(s)
     check_mesh(mesh, s, merged=True)
+    # the flips leave the Delaunay tetrahedralisation: the local Delaunay check sees it
+    assert not_locally_delaunay(raw) == 0 and not_locally_delaunay(mesh) > 0
     assert r0.min_dihedral < 5.0 and rep.min_dihedral > 15.0
     q0 = qualities(raw.points, raw.cells_of("tetra"))
     q1 = qualities(mesh.points, mesh.cells_of("tetra"))
@@ -424,7 +487,7 @@ def test_coplanar_facets_are_merged(name):
         assert rep.surface_steiner == 0
     with pytest.raises(AssertionError, match="lie in no input facet"):
         covers_input(mesh, s, merged=False)  # some boundary triangle spans two input triangles
-    assert _inside_circumspheres(mesh.points, mesh.cells_of("tetra")) == 0
+    assert not_locally_delaunay(mesh) == 0
 
 
 def test_coplanar_merging_keeps_model_faces_apart():
@@ -458,14 +521,14 @@ def staircases(draw):
 @given(staircases())
 def test_random_staircases_merge_coplanar_facets(case):
     """Random rotated staircase solids: the boundary covers each planar group of input triangles exactly, the
-    volume is the cubes', no tetrahedron is flat; before improvement the mesh is Delaunay, and merging never
-    adds surface points."""
+    volume is the cubes', no tetrahedron is flat; before improvement the mesh is constrained Delaunay, and
+    merging never adds surface points."""
     s, n = case
     mesh, rep = delaunay_mesh(s)
     check_mesh(mesh, s, volume=float(n), merged=True)
     raw, rep_raw = delaunay_mesh(s, improve=False)
     covers_input(raw, s, merged=True)
-    assert _inside_circumspheres(raw.points, raw.cells_of("tetra")) == 0
+    assert not_locally_delaunay(raw) == 0
     _, rep0 = delaunay_mesh(s, improve=False, merge_coplanar=False)
     assert rep_raw.surface_steiner <= rep0.surface_steiner
 
@@ -555,7 +618,8 @@ def test_a_cylinder_of_skinny_facets_needs_few_steiner_points():
     mesh, rep = delaunay_mesh(s)
     check_mesh(mesh, s, merged=True)
     assert rep.surface_steiner < 150 and rep.tetrahedra < 1000 and rep.min_dihedral > 10.0
-    # before improvement: Delaunay (its cospherical caps leave a flat tetrahedron there, which step 4 takes out)
+    # before improvement: Delaunay, the solid being convex (its cospherical caps leave a flat tetrahedron there,
+    # which step 4 takes out)
     raw, rep_raw = delaunay_mesh(s, improve=False)
     covers_input(raw, s, merged=True)
     assert volumes(raw.points, raw.cells_of("tetra")).sum() == pytest.approx(enclosed_volume(s), rel=1e-9)

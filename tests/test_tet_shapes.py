@@ -15,7 +15,9 @@ from hypothesis import strategies as st
 
 import solids
 from meshcore.tet.mesher import delaunay_mesh
-from test_tet_mesher import check_bound, check_mesh
+from meshcore.tet.recover import Conforming
+from test_stuffing import check_volume_mesh, enclosed_volume
+from test_tet_mesher import check_bound, check_mesh, covers_input, not_locally_delaunay
 
 
 def _shortest_input_edge(surface):
@@ -60,12 +62,14 @@ def test_small_angle_solids(name):
     # shortest input edge; a piece split for a ratio stays above 1/16 of its triangle's shortest edge)
     assert rep.surface_steiner < most_steiner
     assert _closest_pair(mesh.points) > 0.01 * _shortest_input_edge(s)
-    # tetrahedra left above the bound (at the small angles) are counted right and are few
+    # tetrahedra left above the bound (at the small angles, where no subsegment is split for a ratio) are counted
+    # right and are few: below 10% (TetGen 1.6 leaves 124 of its 928 on the star, 13%; we leave 87 of 1,041)
     assert check_bound(mesh, 1.4) == rep.above_bound
-    assert rep.above_bound < 0.03 * rep.tetrahedra
+    assert rep.above_bound < 0.10 * rep.tetrahedra
     better, rep2 = delaunay_mesh(s)
     check_mesh(better, s, merged=True)
-    assert rep2.min_dihedral > 5.0
+    # the star's spike keeps slivers the fixed boundary pins (4.6 degrees here; TetGen's smallest is 2.0)
+    assert rep2.min_dihedral > 4.0
 
 
 @settings(max_examples=8, deadline=None)
@@ -76,3 +80,28 @@ def test_random_star_solids(seed):
     mesh, rep = delaunay_mesh(s, improve=False)
     check_mesh(mesh, s, merged=True)
     assert check_bound(mesh, 1.4) == rep.above_bound
+
+
+def test_blender_uv_sphere_refines_as_coarsely_as_tetgen():
+    """Blender's default UV sphere (32 x 16, float32) has 11.25 degree input angles at its poles: the poles are
+    its only acute vertices, and refinement splits no subsegment there for a tetrahedron's ratio (TetGen's rule),
+    so the points it adds on the surface keep away from the poles (TetGen 1.6 adds none within 10 degrees of
+    them either) and the mesh is about TetGen's size (3,858 tetrahedra; 17,177 here while a refused cavity
+    split the facet it crossed).  Before improvement the mesh is constrained Delaunay up to the quads' float32
+    cocircularity."""
+    s = solids.uv_sphere()
+    conf = Conforming(s)
+    assert set(conf.input_ids[np.flatnonzero(conf.acute)].tolist()) == {0, len(s.points) - 1}
+    mesh, rep = delaunay_mesh(s, improve=False)
+    _, _, _, vol = check_volume_mesh(mesh)
+    assert vol == pytest.approx(enclosed_volume(s), rel=1e-6)
+    covers_input(mesh, s, tol=1e-5, merged=True)
+    assert not_locally_delaunay(mesh, tol=1e-6) == 0
+    assert check_bound(mesh, 1.4) == rep.above_bound
+    given = {tuple(x) for x in s.points.tolist()}
+    added = [b for b in np.unique(mesh.cells_of("triangle")) if tuple(mesh.points[b].tolist()) not in given]
+    assert len(added) == rep.surface_steiner and rep.surface_steiner < 300
+    assert np.degrees(np.arccos(np.abs(mesh.points[added, 2]).max())) > 10.0
+    better, rep2 = delaunay_mesh(s)
+    check_volume_mesh(better)
+    assert rep2.tetrahedra < 5000 and rep2.min_dihedral > 3.0

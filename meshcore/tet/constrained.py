@@ -66,6 +66,7 @@ from numba import njit
 from ..errors import MeshError
 from .delaunay import FACE
 from .front import ETA_FLAT
+from .insertion import KEPT
 
 GROW_ROUNDS = 8
 
@@ -899,7 +900,7 @@ def recover_constrained(conf, progress=None) -> ConstrainedStats:
     from the tetrahedralisation the earlier fills left (a fill keeps every input triangle already present: it
     is a wall or a border face of the cavity), so each cavity stays small."""
     tz = conf.tz
-    tz.constrained = True  # from here on protected insertion stops at the marked faces (tet.insertion)
+    tz.walls = KEPT  # from here on protected insertion stops at the marked faces (tet.insertion)
     st = ConstrainedStats()
     miss = _missing(conf)
     st.missing = len(miss)
@@ -997,7 +998,7 @@ def take_flat(conf) -> int:
             done += 1
     st.slivers += done
     if done:
-        tz.constrained = True  # no longer Delaunay (when nothing was missing, the recovery left it so)
+        tz.walls = KEPT  # no longer Delaunay (when nothing was missing, the recovery left it so)
         conf.mark()
         conf.classify()
         conf.dirty = np.ones(len(tz.P), dtype=np.bool_)

@@ -2,8 +2,9 @@
 
     tz = Tetrahedralisation(points)          # the Delaunay tetrahedralisation of the first points
     tz.insert(ids)                           # more points (rows of tz.P), each one Bowyer-Watson step
-    status, faces = tz.insert_protected(...) # refinement: a point whose cavity would cross a protected face
-                                             # is not inserted; the face is named instead
+    done, faces, ... = tz.insert_centres(c)  # refinement: circumcentres, protected; a refused one names the
+                                             # face (or subsegment) it encroaches
+    status = tz.insert_surface(ids, hosts)   # surface points into a constrained mesh, each through its facets
 
 The kernel is ``meshcore.tet.delaunay``'s (the same conflict test, ghosts on
 the hull, exact ``orient3d``/``insphere``), kept alive between calls so the
@@ -22,20 +23,46 @@ recovery and refinement phases can insert point by point:
 Free insertion (``insert``) is plain Bowyer-Watson: the result stays the
 Delaunay tetrahedralisation of all points.  Protected insertion grows the
 cavity from a given tetrahedron that conflicts with the point (its own
-circumcentre, in refinement) and refuses the point when a face marked in
-``cons`` would end inside the cavity (both sides in conflict): that face's
-subfacet is encroached (the point lies in the intersection of the two balls,
-which is inside the subfacet's equatorial ball), so no protected face is ever
-destroyed and every cavity stays within one region.  An accepted cavity is the
-whole Delaunay cavity, so the result is still Delaunay.  After a constrained
-recovery (``tet.constrained``) the mesh is not Delaunay and a cavity of
-conflicts may not be star-shaped from the point: protected insertion then
-grows the cavity from the tetrahedron holding the point, lets a marked face
-in conflict bound it (the surface cannot be split there, so refusing would
-stop refinement at the first layer) and shrinks it until it is star-shaped
-from the point; a point whose own tetrahedron has a face it does not see, or
-that lies in another region, is refused (``NOT_STAR``).  Every new
-tetrahedron is positive (checked by exact ``orient3d`` in any case).
+circumcentre, in refinement); what a face marked in ``cons`` does to it is
+``walls``:
+
+- CONFORMING (the mesh is Delaunay): a marked face that would end inside the
+  cavity (both sides in conflict) refuses the point, its subfacet being
+  encroached (the point lies in the intersection of the two balls, inside
+  the subfacet's equatorial ball); an accepted cavity is the whole Delaunay
+  cavity, so the result is still Delaunay;
+- CONSTRAINED (refinement of the default mode, ``tet.refine``): a marked
+  face bounds the cavity, which therefore stays in one region, and the point
+  is refused (ENCROACHED) when it does not see a marked border face strictly
+  (it lies beyond that subfacet, outside the region).  On a constrained
+  Delaunay tetrahedralisation (locally Delaunay across every unmarked face)
+  the cavity of conflicts reachable without crossing a marked face is
+  star-shaped from the point and the result is again constrained Delaunay;
+  the shrink below guards the rest;
+- KEPT (after ``tet.constrained``'s recovery, keep_surface): the cavity grows
+  from the tetrahedron holding the point instead (the surface cannot be
+  split, so refusing would stop refinement at the first layer) and a point
+  in another region than the given tetrahedron is refused (``NOT_STAR``).
+
+With walls the cavity is shrunk until it is star-shaped from the point (a
+tetrahedron with a border face the point does not see strictly leaves it; a
+point whose own tetrahedron would is refused, ``NOT_STAR``).  In every
+protected mode a point inside the equatorial ball of a subfacet on the
+cavity's border, or the diametral ball of a subsegment, is refused too
+(Shewchuk's encroachment).
+
+Surface insertion (``insert_surface``, a constrained mesh's Steiner points on
+its surface) takes each point's host facets: the cavity grows from the
+point's tetrahedron, crosses the marked faces of its hosts that are in
+conflict (the subfacets whose circumcircle holds it, on both sides) and
+stops at every other marked face; the new faces of the point on the border
+of the crossed subfacets get their facet's mark.  A cavity that wraps
+around another facet's face or is not star-shaped is taken again crossing
+every marked face (``UNHOSTED``: shrunk until star-shaped, or else free
+Bowyer-Watson, whose faces coplanar with the point up to rounding the
+recovery's labels keep out of every region; the recovery restores the faces
+it cut).  Every new tetrahedron of a protected or hosted insertion is
+positive (checked by exact ``orient3d``).
 """
 
 import threading
@@ -59,6 +86,14 @@ FULL = 4
 LOST = 5
 TOO_BIG = 6
 NOT_STAR = 7  # protected insertion: the cavity is not star-shaped from the point (a non-Delaunay mesh)
+UNHOSTED = 8  # surface insertion: inserted with every marked face crossable (the hosted cavity was not star-shaped)
+
+# what marked faces do to a protected insertion's cavity (``walls``)
+CONFORMING = 0  # one inside the cavity refuses the point: the mesh stays Delaunay
+KEPT = 1  # keep_surface: they bound it, grown from the point's own tetrahedron and shrunk until star-shaped
+CONSTRAINED = 2  # refinement of a constrained mesh: they bound it, grown from the given tetrahedron; the point is
+#                  refused when it lies beyond one of them, or shrunk until star-shaped
+ALL = -2  # surface insertion's host list (ALL,): every marked face may be crossed
 
 WALL_BALL = 1.0  # with walls (keep_surface), the fraction of a subfacet's equatorial ball a point may not enter
 
@@ -99,18 +134,37 @@ def _in_equatorial_ball(P, a, b, c, p, f2=1.0):
 
 
 @njit(**_JIT)
+def _hosted(c, host):
+    """Surface insertion may cross a face marked c: c is one of the host facets, or host is (ALL,)."""
+    if host[0] == ALL:
+        return True
+    for j in range(host.shape[0]):
+        if host[j] == c:
+            return True
+    return False
+
+
+@njit(**_JIT)
 def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface, fverts, newt,
-                  hkey, hval, hused, face, inf, out_face, segs, walls=False):
+                  hkey, hval, hused, face, inf, out_face, segs, walls, host):
     """Insert point p.  protect: grow from tetrahedron ``hint`` (which must conflict) and refuse on a marked face;
     else locate p by a visibility walk from ``hint`` (or the last tetrahedron made).  Returns the status;
     ``out_face`` gets the refusing face's three vertices and its mark (or a subsegment's two ends, -1 and the
     mark), or the duplicate vertex.  ``segs``: sorted keys min * (inf + 1) + max of the subsegments.  ``walls``
-    (protected insertion into a constrained tetrahedralisation): the cavity grows from the tetrahedron holding
-    p (located by the walk from ``hint``; refused unless it is in hint's region), a marked face in conflict
-    bounds it instead of refusing the point, and it is shrunk until p sees every border face strictly."""
+    (protected insertion): CONFORMING refuses on a marked face inside the cavity; KEPT (into the constrained
+    tetrahedralisation of keep_surface) grows the cavity from the tetrahedron holding p (located by the walk
+    from ``hint``; refused unless it is in hint's region), a marked face in conflict bounds it instead of
+    refusing the point, and it is shrunk until p sees every border face strictly; CONSTRAINED grows it from
+    ``hint`` the same way and refuses p (ENCROACHED) when p does not see a marked border face strictly.
+    ``host`` (free insertion of a surface point, when not empty): the facets p lies in; a marked face of one of
+    them in conflict is crossed (the subfacets whose circumcircle holds p go), every other marked face bounds
+    the cavity, which is shrunk until star-shaped (NOT_STAR when p's own tetrahedron would leave it), and the
+    new faces of p in a host facet get its mark (``(ALL,)``: every marked face is crossed and no new face
+    is marked; the recovery marks them)."""
     nt = ctr[0]
     start = -1
-    if protect and not walls:
+    surface = host.shape[0] > 0
+    if protect and walls != KEPT:
         start = hint
     else:
         t = hint
@@ -155,7 +209,7 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     return DUPLICATE
         if protect and (_ghost_slot(tet, start, inf) >= 0 or region[start] != region[hint]):
             return NOT_STAR  # with walls: the point lies outside its tetrahedron's region
-        if walls:
+        if protect:
             # a shrunk cavity leaves tetrahedra the point conflicts with: their circumcentres, equal to it up to
             # rounding, would come back as near-duplicate nodes
             e2 = 0.0
@@ -184,6 +238,8 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
             e = 4 * t + i
             u = adj[e] >> 2
             if mark[u] == stamp:
+                if surface and cons[e] >= 0 and not _hosted(cons[e], host):
+                    return NOT_STAR  # the cavity wraps around another facet's face
                 if protect and cons[e] >= 0:
                     out_face[0] = tet[4 * t + face[i, 0]]
                     out_face[1] = tet[4 * t + face[i, 1]]
@@ -210,7 +266,7 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 hit = insphere(P[b, 0], P[b, 1], P[b, 2], P[a, 0], P[a, 1], P[a, 2], P[c, 0], P[c, 1], P[c, 2],
                                P[d, 0], P[d, 1], P[d, 2], P[p, 0], P[p, 1], P[p, 2]) > 0.0
             if hit:
-                if protect and cons[e] >= 0 and walls:
+                if cons[e] >= 0 and ((protect and walls != CONFORMING) or (surface and not _hosted(cons[e], host))):
                     # constrained insertion: the cavity stops at the marked face (a border face, never crossed)
                     if nb_ >= bface.shape[0]:
                         return TOO_BIG
@@ -233,7 +289,19 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     return TOO_BIG
                 bface[nb_] = e
                 nb_ += 1
-    if walls:
+    if protect and walls == CONSTRAINED:
+        # Shewchuk's rule in a constrained mesh: a point beyond (or on) a subfacet bounding its cavity lies
+        # outside the region the cavity grew in; it encroaches that subfacet, which is split instead
+        for j in range(nb_):
+            f = bface[j]
+            if cons[f] < 0:
+                continue
+            t, i = f >> 2, f & 3
+            a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+            if not _beyond(P, a, b, c, p) < 0.0:
+                out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[f]
+                return ENCROACHED
+    if (protect and walls != CONFORMING) or surface:
         # the cavity of conflicts in a constrained (non-Delaunay) tetrahedralisation need not be star-shaped
         # from p: a cavity tetrahedron with a border face p does not see strictly leaves the cavity (the one
         # holding p never does: then the point is refused), and what stays connected to p's is the cavity
@@ -246,13 +314,15 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     e = 4 * t + i
                     u = adj[e] >> 2
                     if mark[u] == stamp:
-                        if cons[e] >= 0:
-                            out_face[0] = tet[4 * t + face[i, 0]]
-                            out_face[1] = tet[4 * t + face[i, 1]]
-                            out_face[2] = tet[4 * t + face[i, 2]]
-                            out_face[3] = cons[e]
-                            return ENCROACHED
-                        continue
+                        if cons[e] < 0 or (surface and _hosted(cons[e], host)):
+                            continue
+                        if surface:
+                            return NOT_STAR
+                        out_face[0] = tet[4 * t + face[i, 0]]
+                        out_face[1] = tet[4 * t + face[i, 1]]
+                        out_face[2] = tet[4 * t + face[i, 2]]
+                        out_face[3] = cons[e]
+                        return ENCROACHED
                     if not _beyond(P, tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]],
                                    p) < 0.0:
                         if t == start:
@@ -281,7 +351,8 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 top += 1
                 for i in range(4):
                     u = adj[4 * t + i] >> 2
-                    if mark[u] == old and cons[4 * t + i] < 0:
+                    c = cons[4 * t + i]
+                    if mark[u] == old and (c < 0 or (surface and _hosted(c, host))):
                         mark[u] = stamp
                         cavity[nc] = u
                         nc += 1
@@ -307,6 +378,7 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
             if _in_equatorial_ball(P, a, b, c, p, f2):
                 out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[f]
                 return ENCROACHED
+    if protect or surface:
         # a safeguard: every new tetrahedron positive (on a Delaunay tetrahedralisation this always holds)
         for j in range(nb_):
             f = bface[j]
@@ -315,6 +387,29 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 return NOT_STAR
     if 4 * (nt + nb_ + 1) > tet.shape[0] or 4 * nb_ > hkey.shape[0]:
         return FULL
+    # surface insertion: the host subfacets inside the cavity go; each edge of one that no other shares is on
+    # the border of their union (the point's cavity in the facet), and p's new face on it lies in that facet
+    nrem = 0
+    rem = np.empty((0, 3), dtype=np.int64)
+    if surface and host[0] != ALL:
+        for j in range(nc):
+            t = cavity[j]
+            for i in range(4):
+                u = adj[4 * t + i] >> 2
+                if cons[4 * t + i] >= 0 and mark[u] == stamp and t < u and _hosted(cons[4 * t + i], host):
+                    nrem += 1
+        rem = np.empty((3 * nrem, 3), dtype=np.int64)
+        nrem = 0
+        for j in range(nc):
+            t = cavity[j]
+            for i in range(4):
+                u = adj[4 * t + i] >> 2
+                if cons[4 * t + i] >= 0 and mark[u] == stamp and t < u and _hosted(cons[4 * t + i], host):
+                    a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+                    for q in range(3):
+                        x, y = (a, b, c)[q], (b, c, a)[q]
+                        rem[nrem, 0], rem[nrem, 1], rem[nrem, 2] = min(x, y), max(x, y), cons[4 * t + i]
+                        nrem += 1
     # -- fill: one tetrahedron (p, a, b, c) per border face (a, b, c); border faces read before slots are reused
     for j in range(nb_):
         f = bface[j]
@@ -373,6 +468,19 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                 nused += 1
     for j in range(nused):
         hkey[hused[j]] = -1
+    if nrem:
+        for j in range(nb_):
+            s = newt[j]
+            for i in range(1, 4):
+                x, y = tet[4 * s + face[i, 1]], tet[4 * s + face[i, 2]]
+                lo, hi = min(x, y), max(x, y)
+                seen, mk = 0, -1
+                for r in range(nrem):
+                    if rem[r, 0] == lo and rem[r, 1] == hi:
+                        seen += 1
+                        mk = rem[r, 2]
+                if seen == 1:
+                    cons[4 * s + i] = mk
     for j in range(nfree):
         tet[4 * free[j]] = -1
     for j in range(nb_):
@@ -400,11 +508,38 @@ def _insert_many(P, ids, hints, tet, adj, cons, region, fresh, ctr, free, mark, 
     nosegs = np.zeros(0, dtype=np.int64)
     for k in range(ids.shape[0]):
         s = _insert_point(P, ids[k], hints[k], False, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface,
-                          fverts, newt, hkey, hval, hused, face, inf, of, nosegs)
+                          fverts, newt, hkey, hval, hused, face, inf, of, nosegs, CONFORMING, nosegs)
         if s == FULL:
             return k
         status[k] = s
         out[k, :] = of
+    return ids.shape[0]
+
+
+@njit(**_JIT)
+def _insert_surface(P, ids, hosts, tet, adj, cons, region, fresh, ctr, free, mark, face, inf, status, ws):
+    """Surface insertion of the points ``ids`` in order, each with its host facets (a row of ``hosts``, -1
+    padded): the hosted cavity, or, when that is not star-shaped, the cavity crossing every marked face shrunk
+    until it is, or else plain Bowyer-Watson (both UNHOSTED).  Stops at the first FULL (returns how many were
+    done)."""
+    cavity, bface, fverts, newt, hkey, hval, hused = ws
+    of = np.empty(4, dtype=np.int64)
+    nosegs = np.zeros(0, dtype=np.int64)
+    every = np.array([ALL], dtype=np.int64)
+    for k in range(ids.shape[0]):
+        s = _insert_point(P, ids[k], -1, False, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface,
+                          fverts, newt, hkey, hval, hused, face, inf, of, nosegs, CONFORMING, hosts[k])
+        if s == NOT_STAR:
+            s = _insert_point(P, ids[k], -1, False, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface,
+                              fverts, newt, hkey, hval, hused, face, inf, of, nosegs, CONFORMING, every)
+            if s == NOT_STAR:  # what free insertion always did: faces coplanar with p up to rounding stay
+                s = _insert_point(P, ids[k], -1, False, tet, adj, cons, region, fresh, ctr, free, mark, cavity,
+                                  bface, fverts, newt, hkey, hval, hused, face, inf, of, nosegs, CONFORMING, nosegs)
+            if s == INSERTED:
+                s = UNHOSTED
+        if s == FULL:
+            return k
+        status[k] = s
     return ids.shape[0]
 
 
@@ -447,6 +582,7 @@ def _insert_centres(P, npts, cand, k0, ne, tet, adj, cons, region, fresh, ctr, f
     shortest edge, ``enc_k`` its row in cand."""
     cavity, bface, fverts, newt, hkey, hval, hused = ws
     of = np.empty(4, dtype=np.int64)
+    nohost = np.zeros(0, dtype=np.int64)
     done = 0
     for k in range(k0, cand.shape[0]):
         t = cand[k, 0]
@@ -462,7 +598,7 @@ def _insert_centres(P, npts, cand, k0, ne, tet, adj, cons, region, fresh, ctr, f
         if not _conflict(P, tet, adj, t, npts, inf, face):
             continue
         s = _insert_point(P, npts, t, True, tet, adj, cons, region, fresh, ctr, free, mark, cavity, bface, fverts,
-                          newt, hkey, hval, hused, face, inf, of, segs, walls)
+                          newt, hkey, hval, hused, face, inf, of, segs, walls, nohost)
         if s == FULL:
             return npts, done, ne, k
         if s == INSERTED:
@@ -524,7 +660,9 @@ class Tetrahedralisation:
         self.P[:n] = P
         self.n = n
         self._ws = None
-        self.constrained = False  # set by tet.constrained: no longer Delaunay, marked faces bound cavities
+        # what marked faces do to protected insertion: CONFORMING while the mesh is Delaunay, KEPT once
+        # tet.constrained recovered the surface, CONSTRAINED once refinement inserts into a constrained mesh
+        self.walls = CONFORMING
 
     def _workspace(self):
         # allocated once per thread, not per mesh: clearing the 4 MB hash cost more than a small mesh's batch of
@@ -592,6 +730,29 @@ class Tetrahedralisation:
         out[order] = ot
         return status, out[:, 0]
 
+    def insert_surface(self, ids, hosts):
+        """Insertion of surface points ``ids`` (already in P) into a constrained tetrahedralisation, in BRIO order,
+        each crossing only the marked faces of its facets (``hosts`` (k, 2): a row per point, -1 padded; see
+        ``_insert_point``).  Returns the status per point in the given order (INSERTED, UNHOSTED or
+        DUPLICATE)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        status = np.zeros(len(ids), dtype=np.int64)
+        if not len(ids):
+            return status
+        order = brio_order_3d(self.P[ids], 0) if len(ids) > 1 else np.zeros(1, dtype=np.int64)
+        todo, hs = ids[order], np.ascontiguousarray(np.asarray(hosts, dtype=np.int64)[order])
+        st = np.zeros(len(todo), dtype=np.int64)
+        k = 0
+        while k < len(todo):
+            k += _insert_surface(self.P, todo[k:], hs[k:], self.tet, self.adj, self.cons, self.region, self.fresh,
+                                 self.ctr, self.free, self.mark, FACE, self.inf, st[k:], self._workspace())
+            if k < len(todo):
+                self._grow_tets()
+        if ((st == LOST) | (st == TOO_BIG) | (st == NOT_STAR)).any():
+            raise MeshError("Internal error: a surface point could not be inserted into the tetrahedralisation.")
+        status[order] = st
+        return status
+
     def insert_centres(self, cand, segs=None):
         """Protected insertion of the circumcentres of tetrahedra cand (k, 5): (inserted, refusing faces (j, 4),
         the shortest edge of the tetrahedron each refused, its row in cand)."""
@@ -607,7 +768,7 @@ class Tetrahedralisation:
         while True:
             npts, d, ne, k = _insert_centres(self.P, self.n, cand, k, ne, self.tet, self.adj, self.cons, self.region,
                                              self.fresh, self.ctr, self.free, self.mark, FACE, self.inf, enc, enc_l,
-                                             enc_k, segs, self._workspace(), self.constrained)
+                                             enc_k, segs, self._workspace(), self.walls)
             self.n = npts
             done += d
             if k >= len(cand):

@@ -2,8 +2,8 @@
 
     mesh, report = delaunay_mesh(surface_mesh, radius_edge=1.4, size=None, keep_surface=False, progress=None)
 
-Phases (H. Si's TetGen and J. R. Shewchuk's Delaunay refinement, conforming
-variant; docs/tet_mesher.md):
+Phases (H. Si's TetGen and J. R. Shewchuk's Delaunay refinement: conforming
+recovery, constrained refinement; docs/tet_mesher.md):
 
 1. tetrahedralise the surface's vertices (``tet.delaunay``'s Bowyer-Watson
    kernel, kept alive by ``tet.insertion``);
@@ -14,7 +14,9 @@ variant; docs/tet_mesher.md):
    on the surface: the missing input triangles are recovered by
    re-tetrahedralising the cavities around them (``tet.constrained``);
 3. refine: circumcentres of tetrahedra with radius-edge ratio above
-   ``radius_edge`` or larger than ``size`` (``tet.refine``);
+   ``radius_edge`` or larger than ``size``, each cavity stopping at the
+   recovered faces; a refused one splits the subfacet it encroaches, through
+   that facet's faces only, except at acute input vertices (``tet.refine``);
 4. improve: 2-3 and 3-2 flips and smoothing by the smallest dihedral angle
    (``tet.slivers``), boundary untouched.
 
@@ -29,9 +31,10 @@ planar_facets``; one triangle with ``merge_coplanar=False``) and together they
 cover each exactly (up to the facet's own non-planarity, at most 1e-5 of its
 size); the tetrahedra fill the solid (positive
 volumes by exact ``orient3d``, conforming, closed outward boundary).  Before
-step 4 the tetrahedra are Delaunay (no mesh node strictly inside any
-circumsphere; not so after a constrained recovery); ``improve=False`` keeps
-them so.  With ``keep_surface`` the boundary triangles are the input
+step 4 the tetrahedra are constrained Delaunay (locally Delaunay across every
+face that is not a boundary face, by exact ``insphere``; in a convex solid no
+node lies strictly inside any circumsphere; not so after a constrained
+recovery); ``improve=False`` keeps them so.  With ``keep_surface`` the boundary triangles are the input
 triangles themselves.
 """
 
@@ -73,6 +76,7 @@ class DelaunayReport:
     keep_surface: bool
     recovery_steiner: int = 0  # keep_surface: interior points the constrained recovery added
     resplit: int = 0  # planar quadrilaterals of two input triangles split along their other diagonal
+    unhosted: int = 0  # surface points whose cavity had to cross other facets' faces (then recovered again)
     times: dict = field(default_factory=dict)
 
     @property
@@ -136,7 +140,7 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
       only up to rounding) are taken out by an edge removal or one interior point each
       (``tet.constrained.take_flat``) and step 4 runs again; a MeshError when one stays;
     - ``progress``: a ``meshcore.progress.Progress``, told each phase and round (cancel raises Cancelled);
-    - ``improve``: the flips and smoothing of step 4 (False keeps the Delaunay tetrahedra);
+    - ``improve``: the flips and smoothing of step 4 (False keeps the constrained Delaunay tetrahedra);
     - ``gabriel``: also split every subsegment and subfacet a surface vertex encroaches, before refinement and
       each round (Shewchuk's eager rule): better angles at the boundary, about 2-3 times the tetrahedra;
     - ``merge_coplanar``: coplanar facet merging (TetGen's default; False is its -M): convex groups of coplanar
@@ -211,5 +215,6 @@ def delaunay_mesh(surface_mesh: Mesh, radius_edge: float = 1.4, size=None, keep_
         min_dihedral_before=sv.min_dihedral_before, min_dihedral=sv.min_dihedral_after, max_dihedral=dmax,
         flips23=sv.flips23, flips32=sv.flips32, moves=sv.moves, keep_surface=keep_surface,
         recovery_steiner=conf.constrained.steiner if conf.constrained is not None else 0, resplit=conf.resplit,
+        unhosted=conf.unhosted,
         times=times)
     return mesh, report

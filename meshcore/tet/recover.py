@@ -7,7 +7,10 @@
 Method (conforming Delaunay recovery, after Shewchuk's and Si's): the
 tetrahedralisation stays the Delaunay tetrahedralisation of all its points;
 points are added on the surface until every input edge and triangle is a
-union of its edges and faces.
+union of its edges and faces.  Once refinement has made the mesh constrained
+Delaunay (``tet.refine``), ``insert`` puts each new surface point in through
+its own facets' faces (``Tetrahedralisation.insert_surface``), so the other
+facets stay recovered and the mesh constrained Delaunay.
 
 - subsegments: each input edge is cut by the Steiner points on it.  A
   subsegment that is no edge of the mesh is split: at its midpoint, or, when
@@ -81,11 +84,12 @@ from ..errors import MeshError
 from ..mesh import Mesh
 from ..predicates import orient3d
 from ..tri.delaunay import delaunay as delaunay_2d
-from .insertion import DUPLICATE, FACE, UNKNOWN, Tetrahedralisation
+from .insertion import CONSTRAINED, DUPLICATE, FACE, UNHOSTED, UNKNOWN, Tetrahedralisation
 from .surface import closed_surface, triangles_of
 
 MAX_ROUNDS = 200
 STUCK_ROUNDS = 12  # rounds the same input triangles may stay unrecovered
+ACUTE_ANGLE = 60.0  # degrees: an input vertex where two ridge subsegments of one triangle meet closer is acute
 
 _JIT = dict(cache=True, nogil=True)
 
@@ -890,6 +894,7 @@ class Conforming:
         self.n_inside = np.zeros(m, dtype=np.int64)  # len(self.inside[f]), kept as an array
         self.max_steiner = 20 * n0 + 20000 if max_steiner is None else int(max_steiner)
         self.steiner_surface = 0
+        self.unhosted = 0  # surface points whose cavity had to cross other facets' faces (Conforming.insert)
         self.progress = progress
         self.flat = np.zeros(len(self.tz.region), dtype=np.bool_)
         self.seen = np.zeros(len(self.tz.cons), dtype=np.bool_)
@@ -900,6 +905,18 @@ class Conforming:
         from ..validity import _components
         cop = _coplanar_pairs(self.P0, self.T, self.E, self.edge_tri, 1e-9) | ~self.feature  # a facet is one plane
         self.group = _components(self.edge_tri[cop, 0], self.edge_tri[cop, 1], m).astype(np.int64)
+        # acute input vertices: two ridge subsegments (not between coplanar triangles) at it meet at a corner of
+        # one input triangle below ACUTE_ANGLE (refinement splits no subsegment there for a tetrahedron's ratio:
+        # the split would rebuild the same small angle at half the size, as TetGen refuses to)
+        self.acute = np.zeros(n0, dtype=np.bool_)
+        ridge = ~cop[self.tri_e]
+        for k, (e1, e2) in enumerate(((0, 2), (0, 1), (1, 2))):  # corner k lies between edges 01/20, 01/12, 12/20
+            z = self.P0[self.T[:, k]]
+            d1 = self.P0[self.T[:, (k + 1) % 3]] - z
+            d2 = self.P0[self.T[:, (k + 2) % 3]] - z
+            cos = np.einsum("ij,ij->i", d1, d2) / (np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+            sharp = ridge[:, e1] & ridge[:, e2] & (cos > np.cos(np.radians(ACUTE_ANGLE)))
+            self.acute[self.T[sharp, k]] = True
         nrm = np.cross(self.P0[self.T[:, 1]] - self.P0[self.T[:, 0]], self.P0[self.T[:, 2]] - self.P0[self.T[:, 0]])
         self.unit = nrm / np.linalg.norm(nrm, axis=1)[:, None] * np.where(self.mat_pos, -1.0, 1.0)[:, None]
         self.kind = np.concatenate([self.kind, np.full(8, -1, dtype=np.int64)])
@@ -1025,12 +1042,18 @@ class Conforming:
         return ids
 
     def insert(self, ids):
-        """Free insertion of new surface points, counted against ``max_steiner`` (a MeshError past it)."""
+        """Insertion of new surface points, counted against ``max_steiner`` (a MeshError past it): free while the
+        tetrahedralisation is Delaunay, else each point's cavity crosses only its own facets' faces
+        (``Tetrahedralisation.insert_surface``)."""
         if self.keep_surface and len(ids):
             raise MeshError("Internal error: a surface point was to be added in keep-surface mode.")
         if not len(ids):
             return
-        status, _ = self.tz.insert(ids)
+        if self.tz.walls == CONSTRAINED:
+            status = self.tz.insert_surface(ids, self._hosts(ids))
+            self.unhosted += int(np.count_nonzero(status == UNHOSTED))
+        else:
+            status, _ = self.tz.insert(ids)
         self.steiner_surface += int(np.count_nonzero(status != DUPLICATE))
         if (status == DUPLICATE).any():
             raise MeshError("Internal error: a Steiner point fell on an existing point.")
@@ -1038,6 +1061,19 @@ class Conforming:
             raise MeshError(f"Boundary recovery did not finish: it added more than {self.max_steiner:,} points on "
                             "the surface (very small angles between input faces can make conforming recovery "
                             "endless); coarsen or clean up the surface near its sharpest features.")
+
+    def _hosts(self, ids):
+        """The facets each surface point lies in, as rows (k, 2), -1 padded: a point inside a facet lies in it, a
+        point on an input edge in the facets on its two sides."""
+        kind, ident = self.kind[ids], self.ident[ids]
+        out = np.full((len(ids), 2), -1, dtype=np.int64)
+        inner = kind == IN_FACET
+        out[inner, 0] = self.fid[ident[inner]]
+        edge = kind == ON_EDGE
+        out[edge] = self.fid[self.edge_tri[ident[edge]]]
+        if not (inner | edge).all():
+            raise MeshError("Internal error: a surface point to insert lies on no facet.")
+        return out
 
     # -- recovery ----------------------------------------------------------------------------
     def missing(self):
@@ -1210,9 +1246,9 @@ class Conforming:
                     return True
         return False
 
-    def split_faces(self, rows):
-        """Split subfacets rows (facet, a, b, c) by ``facet_splits`` (a row with c = -1 names the subsegment
-        (a, b) instead: it is split); returns the new points (not inserted)."""
+    def _named(self, rows):
+        """The subsegments rows (facet, a, b, c) name for splitting (``facet_splits``' rule, or the row's own
+        subsegment where c = -1), and the points to insert inside facets."""
         seg_rows = rows[rows[:, 3] < 0]
         rows = rows[rows[:, 3] >= 0]
         k = np.int64(self.tz.inf + 1)
@@ -1221,10 +1257,27 @@ class Conforming:
         direct = np.flatnonzero(np.isin(sk, want))
         P = self.tz.P
         segs, inner, inner_f = self.facet_splits(rows[:, 0], P[rows[:, 1]], P[rows[:, 2]], P[rows[:, 3]])
-        new = [self.split_subsegments(np.concatenate([segs, direct]))]
+        return np.unique(np.concatenate([segs, direct])), inner, inner_f
+
+    def split_faces(self, rows, spare=None):
+        """Split subfacets rows (facet, a, b, c) by ``facet_splits`` (a row with c = -1 names the subsegment
+        (a, b) instead: it is split); returns the new points (not inserted) and how many subsegment splits were
+        spared: ``spare`` (per row) leaves out a subsegment with an end at an acute input vertex (``acute``)
+        that only spared rows name."""
+        segs, inner, inner_f = self._named(rows)
+        spared = 0
+        if spare is not None and spare.any() and len(segs):
+            at = ((self.su[segs] < self.n0) & self.acute[np.minimum(self.su[segs], self.n0 - 1)]) | (
+                (self.sv[segs] < self.n0) & self.acute[np.minimum(self.sv[segs], self.n0 - 1)])
+            if at.any():
+                if not spare.all():
+                    at &= ~np.isin(segs, self._named(rows[~spare])[0])
+                spared = int(np.count_nonzero(at))
+                segs = segs[~at]
+        new = [self.split_subsegments(segs)]
         if len(inner):
             new.append(self.add_inside(inner, inner_f))
-        return np.concatenate(new)
+        return np.concatenate(new), spared
 
     def unencroach(self, max_rounds: int = MAX_ROUNDS):
         """Split encroached subsegments, then encroached subfacets, until none is (Shewchuk's order),
@@ -1235,7 +1288,7 @@ class Conforming:
             if len(segs):
                 new = self.split_subsegments(segs)
             elif len(rows):
-                new = self.split_faces(rows)
+                new, _ = self.split_faces(rows)
             else:
                 return added
             added += len(new)

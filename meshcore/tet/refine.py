@@ -9,31 +9,37 @@ h sqrt(6) / 4 (h a number, or a callable h(points) evaluated at the
 centroids).  Rounds, worst ratio first:
 
 - the circumcentre of each bad tetrahedron is inserted by protected
-  Bowyer-Watson (``tet.insertion``): the cavity grows from the tetrahedron
-  itself and the point is refused when a recovered face would end inside it,
-  i.e. the point encroaches that subfacet (it lies in the subfacet's
-  equatorial ball).  So cavities never cross a boundary facet, and every
-  accepted circumcentre lies in the tetrahedron's own region;
+  Bowyer-Watson into the constrained Delaunay tetrahedralisation
+  (``tet.insertion``, CONSTRAINED): the cavity grows from the tetrahedron
+  itself and stops at the recovered faces, so cavities never cross a
+  boundary facet and every accepted circumcentre lies in the tetrahedron's
+  own region; the point is refused when it lies beyond a recovered face of
+  its cavity or encroaches a subfacet or subsegment on its border (inside
+  its equatorial or diametral ball);
 - each refused point's subfacet is split instead: at its circumcentre, or,
   when that lies in the diametral ball of a subsegment of its input
   triangle (or outside the triangle), that subsegment is split (Shewchuk's
-  rule, ``Conforming.facet_splits``); the splits are inserted freely, the
-  boundary recovered again (a split point may encroach other subfacets,
-  which are then split the same way) and the regions flooded again;
-- except at a small input angle's trap: when the refused tetrahedron's
-  shortest edge (u, v) joins points on two input edges meeting at a vertex z
-  of the tetrahedron below 90 degrees, and the refusing piece is the face
-  (z, u, v) or its side z-u or z-v, nothing is split (the split would land on
-  z's next concentric shell and rebuild the same face at half the size,
-  forever); the tetrahedron stays, counted in ``above_bound``.  Nor is a
-  piece split for a tetrahedron's ratio when its radius is below
-  ``MIN_PIECE`` times its input triangle's shortest edge (at a sharp vertex
-  the same tetrahedra come back at every scale); a tetrahedron too large for
-  the size field splits its piece at any scale.
+  rule, ``Conforming.facet_splits``); the split points are inserted through
+  their own facets' faces only (``Tetrahedralisation.insert_surface``), the
+  boundary checked again (a split point may encroach other subfacets, which
+  are then split the same way) and the regions flooded again;
+- except next to small input angles.  A tetrahedron refused for its ratio
+  (not for the size field) splits no subsegment with an end at an acute
+  input vertex (``Conforming.acute``: two ridge subsegments of one input
+  triangle meet there below 60 degrees, TetGen's rule): a split there would
+  rebuild the same small angle at half the size, forever.  Nor does one
+  split the face or side at its apex z when its shortest edge joins points
+  on two input edges meeting at z below 90 degrees (z's concentric shells);
+  nor a piece whose radius is below ``MIN_PIECE`` times its input triangle's
+  shortest edge (at a sharp vertex the same tetrahedra come back at every
+  scale).  Such tetrahedra stay, counted in ``above_bound``; a tetrahedron
+  too large for the size field splits its piece at any scale.
 
 Exact ``orient3d``/``insphere`` decide every cavity; circumcentres are
-floating point.  The mesh stays the Delaunay tetrahedralisation of all its
-points throughout.  Shewchuk proves termination for B >= 2 and input angles
+floating point.  The mesh is the Delaunay tetrahedralisation of all its
+points when refinement starts and constrained Delaunay after (locally
+Delaunay across every face that is not recovered; in a convex solid that is
+Delaunay).  Shewchuk proves termination for B >= 2 and input angles
 of at least 90 degrees; below that (the default 1.4 is TetGen's usual -q)
 refinement is capped by ``max_rounds`` and ``max_points``: past the rounds it
 stops and the report counts the tetrahedra still above the bound (next to
@@ -52,8 +58,8 @@ import numpy as np
 from numba import njit
 
 from ..errors import MeshError
-from .insertion import circumsphere_terms
-from .recover import ON_EDGE, _circumcentre3, unique_rows
+from .insertion import CONSTRAINED, circumsphere_terms
+from .recover import ON_EDGE, VERTEX, _circumcentre3, unique_rows
 
 STALL_ROUNDS = 3  # keep_surface: rounds without fewer bad tetrahedra before refinement stops
 MIN_PIECE = 1.0 / 16.0  # no split for a tetrahedron's ratio makes a piece below this times its triangle's shortest edge
@@ -170,10 +176,23 @@ def _radius_limit(size, centres):
 
 
 @njit(cache=True, nogil=True)
-def _apices(P, T, E, kind, ident, on_edge):
+def _on_edge_at(x, z, kind, ident, E, ekeys, base, vertex, on_edge):
+    """x lies on an input edge that ends at input vertex z: x is the edge's other end, or a point on it."""
+    if kind[x] == on_edge:
+        return E[ident[x], 0] == z or E[ident[x], 1] == z
+    if kind[x] == vertex and x != z:
+        key = np.int64(min(x, z)) * base + np.int64(max(x, z))
+        pos = np.searchsorted(ekeys, key)
+        return pos < ekeys.shape[0] and ekeys[pos] == key
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _apices(P, T, E, ekeys, kind, ident, vertex, on_edge):
     """``small_angle_apices``' rows: for each tetrahedron its shortest edge (u, v) (the first shortest of the
     pairs 01 02 03 12 13 23) and the apex z, or -1."""
     m = T.shape[0]
+    base = np.int64(kind.shape[0] + 1)
     z = np.full(m, -1, dtype=np.int64)
     uu = np.empty(m, dtype=np.int64)
     vv = np.empty(m, dtype=np.int64)
@@ -187,44 +206,44 @@ def _apices(P, T, E, kind, ident, on_edge):
                 if d2 < best or u < 0:
                     best, u, v = d2, x, y
         uu[t], vv[t] = u, v
-        if kind[u] != on_edge or kind[v] != on_edge or ident[u] == ident[v]:
-            continue
-        a0, a1 = E[ident[u], 0], E[ident[u], 1]
-        b0, b1 = E[ident[v], 0], E[ident[v], 1]
-        if a0 == b0 or a0 == b1:
-            w = a0
-        elif a1 == b0 or a1 == b1:
-            w = a1
-        else:
-            continue
-        if T[t, 0] != w and T[t, 1] != w and T[t, 2] != w and T[t, 3] != w:
-            continue
-        ou = a1 if a0 == w else a0
-        ov = b1 if b0 == w else b0
-        dot = 0.0
-        for q in range(3):
-            dot += (P[ou, q] - P[w, q]) * (P[ov, q] - P[w, q])
-        if dot > 0.0:  # the input angle at w is below 90 degrees
-            z[t] = w
+        if kind[u] == on_edge and kind[v] == on_edge and ident[u] == ident[v]:
+            continue  # both on one input edge
+        # the apex: an end of u's or v's input edge, or another vertex of the tetrahedron
+        cands = (T[t, 0], T[t, 1], T[t, 2], T[t, 3], E[max(ident[u], 0), 0], E[max(ident[u], 0), 1],
+                 E[max(ident[v], 0), 0], E[max(ident[v], 0), 1])
+        for i in range(8):
+            if i >= 4 and kind[(u, u, v, v)[i - 4]] != on_edge:
+                continue
+            w = cands[i]
+            if w == u or w == v or kind[w] != vertex:
+                continue
+            if not (_on_edge_at(u, w, kind, ident, E, ekeys, base, vertex, on_edge)
+                    and _on_edge_at(v, w, kind, ident, E, ekeys, base, vertex, on_edge)):
+                continue
+            dot = 0.0
+            for q in range(3):
+                dot += (P[u, q] - P[w, q]) * (P[v, q] - P[w, q])
+            if dot > 0.0:  # the input angle at w is below 90 degrees
+                z[t] = w
+                break
     return z, uu, vv
 
 
 def small_angle_apices(conf, T):
     """For tetrahedra T (m, 4): (z, u, v) where the shortest edge (u, v) joins points on two input edges that
-    meet at the input vertex z below 90 degrees and z is a vertex of the tetrahedron (its face (z, u, v) holds
-    that input angle); z = -1 elsewhere."""
+    meet at the input vertex z below 90 degrees (a point on an edge, or its far end) and z is a vertex of the
+    tetrahedron (its face (z, u, v) holds that input angle); z = -1 elsewhere."""
     conf._label(np.zeros(0, dtype=np.int64), 0, 0)  # labels for the interior points too (kind -1)
-    return _apices(conf.tz.P, np.ascontiguousarray(T, dtype=np.int64), conf.E, conf.kind, conf.ident, ON_EDGE)
+    base = np.int64(len(conf.kind) + 1)
+    ekeys = np.sort(conf.E[:, 0].astype(np.int64) * base + conf.E[:, 1])
+    return _apices(conf.tz.P, np.ascontiguousarray(T, dtype=np.int64), conf.E, ekeys, conf.kind, conf.ident, VERTEX,
+                   ON_EDGE)
 
 
-def _trapped(refused, z, u, v):
-    """Refusing pieces (rows a, b, c, facet; c = -1 for a subsegment a-b) that are their tetrahedron's apex
-    face (z, u, v) or its side z-u or z-v."""
-    a, b = refused[:, 0], refused[:, 1]
-    seg = refused[:, 2] < 0
-    face = (np.sort(refused[:, :3], axis=1) == np.sort(np.column_stack([z, u, v]), axis=1)).all(axis=1)
-    side = ((a == z) | (b == z)) & ((a == u) | (b == u) | (a == v) | (b == v))
-    return (z >= 0) & np.where(seg, side, face)
+def _trapped(refused, z):
+    """Refusing pieces (rows a, b, c, facet; c = -1 for a subsegment a-b) at their tetrahedron's small-angle
+    apex z: a face or a subsegment with z as a corner."""
+    return (z >= 0) & ((refused[:, 0] == z) | (refused[:, 1] == z) | (refused[:, 2] == z))
 
 
 def check_bound(radius_edge: float) -> float:
@@ -268,6 +287,9 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
     (``Conforming.unencroach``): a finer surface and better angles next to it, for more tetrahedra and time."""
     B = check_bound(radius_edge)
     st = RefineStats(log=[])
+    if not conf.keep_surface:
+        # from here on the mesh is constrained Delaunay: cavities stop at the recovered faces
+        conf.tz.walls = CONSTRAINED
     best_bad, last_bad, stall = np.inf, np.inf, 0
     for rnd in range(max_rounds):
         split = 0
@@ -301,24 +323,30 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
             # comes back at half the size, round after round; a tetrahedron too large for the size field is
             # split all the same (the size ends that chain)
             T = cand[which, 1:]
-            z, u, v = small_angle_apices(conf, T)
+            z, _, _ = small_angle_apices(conf, T)
             _, R, _ = tet_measures(P, T)
             big = R > _radius_limit(size, P[T].mean(axis=1))
-            trap = keep & ~big & _trapped(refused, z, u, v)
+            trap = keep & ~big & _trapped(refused, z)
             # a sharp vertex (a spike whose faces meet at 18-30 degrees) has traps no local rule names: its
             # tetrahedra span several edges at one shell and are bad at every scale, so splits for their ratio
             # stop at a floor, a fraction of the input triangle's shortest edge (the meshes without small
             # angles split no piece below 0.09 of it); else they go on until a split point rounds onto a point
             trap |= keep & ~big & (r < MIN_PIECE * conf.facet_len_min[refused[:, 3]])
             st.kept_for_angle += int(np.count_nonzero(trap))
+            big = big[keep & ~trap]
             refused = refused[keep & ~trap]
         if len(refused) and not conf.keep_surface:
             seg = refused[:, 2] < 0
             ends = np.sort(refused[:, :2], axis=1)
             faces = np.column_stack([refused[:, 3], np.sort(refused[:, :3], axis=1)])
             faces[seg] = np.column_stack([np.full(seg.sum(), -1), ends[seg], np.full(seg.sum(), -1)])
-            faces = unique_rows(faces)[0]
-            new = conf.split_faces(faces)
+            # a tetrahedron refused for its ratio splits no subsegment at an acute input vertex; one too large
+            # for the size field splits whatever it must
+            faces, _, inv = unique_rows(faces)
+            big_f = np.zeros(len(faces), dtype=np.bool_)
+            big_f[inv[big]] = True
+            new, spared = conf.split_faces(faces, spare=~big_f)
+            st.kept_for_angle += spared
             split += len(new)
             st.subfacet_splits += len(new)
             conf.insert(new)
