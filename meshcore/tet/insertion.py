@@ -289,18 +289,6 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                     return TOO_BIG
                 bface[nb_] = e
                 nb_ += 1
-    if protect and walls == CONSTRAINED:
-        # Shewchuk's rule in a constrained mesh: a point beyond (or on) a subfacet bounding its cavity lies
-        # outside the region the cavity grew in; it encroaches that subfacet, which is split instead
-        for j in range(nb_):
-            f = bface[j]
-            if cons[f] < 0:
-                continue
-            t, i = f >> 2, f & 3
-            a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
-            if not _beyond(P, a, b, c, p) < 0.0:
-                out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[f]
-                return ENCROACHED
     if (protect and walls != CONFORMING) or surface:
         # the cavity of conflicts in a constrained (non-Delaunay) tetrahedralisation need not be star-shaped
         # from p: a cavity tetrahedron with a border face p does not see strictly leaves the cavity (the one
@@ -323,8 +311,14 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
                         out_face[2] = tet[4 * t + face[i, 2]]
                         out_face[3] = cons[e]
                         return ENCROACHED
-                    if not _beyond(P, tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]],
-                                   p) < 0.0:
+                    a, b, c = tet[4 * t + face[i, 0]], tet[4 * t + face[i, 1]], tet[4 * t + face[i, 2]]
+                    if not _beyond(P, a, b, c, p) < 0.0:
+                        if protect and walls == CONSTRAINED and cons[e] >= 0:
+                            # Shewchuk's rule in a constrained mesh: a point beyond (or on) a subfacet bounding
+                            # its cavity lies outside the region the cavity grew in; it encroaches that subfacet,
+                            # which is split instead
+                            out_face[0], out_face[1], out_face[2], out_face[3] = a, b, c, cons[e]
+                            return ENCROACHED
                         if t == start:
                             return NOT_STAR
                         cut = True
@@ -361,7 +355,7 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
         # is refused too (inserting it would leave an edge much shorter than the subfacet next to it); with
         # walls the surface is kept, no subfacet would be split instead, so only points in the inner part of
         # the ball (radius WALL_BALL times) are refused: the interior refines, the layer at the surface stays
-        f2 = WALL_BALL ** 2 if walls else 1.0
+        f2 = WALL_BALL ** 2 if walls == KEPT else 1.0
         for j in range(nb_):
             f = bface[j]
             if cons[f] < 0:
