@@ -384,7 +384,7 @@ def _insert_point(P, p, hint, protect, tet, adj, cons, region, fresh, ctr, free,
     # surface insertion: the host subfacets inside the cavity go; each edge of one that no other shares is on
     # the border of their union (the point's cavity in the facet), and p's new face on it lies in that facet
     nrem = 0
-    rem = np.empty((0, 3), dtype=np.int64)
+    rem = fverts[:0]  # a view, no allocation on the other insertions
     if surface and host[0] != ALL:
         for j in range(nc):
             t = cavity[j]

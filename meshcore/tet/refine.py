@@ -189,13 +189,11 @@ def _on_edge_at(x, z, kind, ident, E, ekeys, base, vertex, on_edge):
 
 @njit(cache=True, nogil=True)
 def _apices(P, T, E, ekeys, kind, ident, vertex, on_edge):
-    """``small_angle_apices``' rows: for each tetrahedron its shortest edge (u, v) (the first shortest of the
-    pairs 01 02 03 12 13 23) and the apex z, or -1."""
+    """``small_angle_apices`` of each tetrahedron, its shortest edge (u, v) being the first shortest of the pairs
+    01 02 03 12 13 23."""
     m = T.shape[0]
     base = np.int64(kind.shape[0] + 1)
     z = np.full(m, -1, dtype=np.int64)
-    uu = np.empty(m, dtype=np.int64)
-    vv = np.empty(m, dtype=np.int64)
     for t in range(m):
         best = np.inf
         u = v = -1
@@ -205,7 +203,6 @@ def _apices(P, T, E, ekeys, kind, ident, vertex, on_edge):
                 d2 = (P[x, 0] - P[y, 0]) ** 2 + (P[x, 1] - P[y, 1]) ** 2 + (P[x, 2] - P[y, 2]) ** 2
                 if d2 < best or u < 0:
                     best, u, v = d2, x, y
-        uu[t], vv[t] = u, v
         if kind[u] == on_edge and kind[v] == on_edge and ident[u] == ident[v]:
             continue  # both on one input edge
         # the apex: an end of u's or v's input edge, or another vertex of the tetrahedron
@@ -226,13 +223,13 @@ def _apices(P, T, E, ekeys, kind, ident, vertex, on_edge):
             if dot > 0.0:  # the input angle at w is below 90 degrees
                 z[t] = w
                 break
-    return z, uu, vv
+    return z
 
 
 def small_angle_apices(conf, T):
-    """For tetrahedra T (m, 4): (z, u, v) where the shortest edge (u, v) joins points on two input edges that
-    meet at the input vertex z below 90 degrees (a point on an edge, or its far end) and z is a vertex of the
-    tetrahedron (its face (z, u, v) holds that input angle); z = -1 elsewhere."""
+    """For tetrahedra T (m, 4): the input vertex z where two input edges meet below 90 degrees that the
+    tetrahedron's shortest edge (u, v) joins (u and v each a point on one of them, or its far end); z is a
+    vertex of the tetrahedron or an end of u's or v's input edge; -1 where there is none."""
     conf._label(np.zeros(0, dtype=np.int64), 0, 0)  # labels for the interior points too (kind -1)
     base = np.int64(len(conf.kind) + 1)
     ekeys = np.sort(conf.E[:, 0].astype(np.int64) * base + conf.E[:, 1])
@@ -317,13 +314,13 @@ def refine(conf, radius_edge: float = 1.4, size=None, progress=None, max_rounds:
                 - P[refused[:, 0]], axis=1))
             keep = r >= SPLIT_FRACTION * lmin
             st.kept_for_boundary += int(np.count_nonzero(~keep))
-            # a small input angle's trap: a tetrahedron on the face (z, u, v) at an input angle below 90 degrees
-            # refused by that face (or its side z-u, z-v) would split it at its circumcentre, which lies in the
-            # diametral balls of z-u and z-v, so those are split at the next concentric shell and the same face
-            # comes back at half the size, round after round; a tetrahedron too large for the size field is
-            # split all the same (the size ends that chain)
+            # a small input angle's trap: a tetrahedron whose shortest edge spans an input angle below 90 degrees
+            # at z, refused by a piece with z as a corner, would split it at its circumcentre, which lies in the
+            # diametral balls of z's subsegments, so those are split at the next concentric shell and the same
+            # piece comes back at half the size, round after round; a tetrahedron too large for the size field
+            # is split all the same (the size ends that chain)
             T = cand[which, 1:]
-            z, _, _ = small_angle_apices(conf, T)
+            z = small_angle_apices(conf, T)
             _, R, _ = tet_measures(P, T)
             big = R > _radius_limit(size, P[T].mean(axis=1))
             trap = keep & ~big & _trapped(refused, z)
